@@ -1,0 +1,55 @@
+"""Batched array kernels whose result for one row never depends on the rest of the batch.
+
+A pair's cost must be the same bits whether it is computed alone, among all pairs of a sample
+set, or when a cache is built: the cached and uncached planners must make identical decisions.
+BLAS matrix products are not: OpenBLAS picks kernels (and summation orders) by the shape of the
+whole product, so a row's result changes with the number of rows and its position among them
+(measured: most shapes differ). A product computed row by row — numpy's matmul over a stack of
+1×k rows, or einsum's own loops for narrow outputs — accumulates every entry in the same order
+whatever the batch, within 1–3× of BLAS for the thin products used here. Every per-pair product
+goes through `rows_matmul`; tests/test_batched.py guards the property.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def rows_matmul(X: NDArray, M: NDArray) -> NDArray:
+    """X @ M for X of shape (P, k), with row i of the result depending only on X[i]."""
+    if M.shape[1] >= 16:
+        return np.matmul(X[:, None, :], M)[:, 0]
+    return np.einsum("pk,kn->pn", X, M)
+
+
+def rowdot(a: NDArray, b: NDArray) -> NDArray:
+    """Σ_j a[..., j] b[..., j] with a fixed summation order per row."""
+    return np.einsum("...j,...j->...", a, b)
+
+
+def matvec(M: NDArray, x: NDArray) -> NDArray:
+    """Stacked matrix–vector products M[i] @ x[i] for M (P, n, n) and x (P, n)."""
+    return np.einsum("pij,pj->pi", M, x)
+
+
+def forward_substitute(L: NDArray, b: NDArray) -> NDArray:
+    """Solve L y = b for stacked lower-triangular L (P, n, n) and b (P, n) or (P, n, r)."""
+    vec = b.ndim == 2
+    y = np.array(b[:, :, None] if vec else b, dtype=float)
+    for i in range(L.shape[1]):
+        if i:
+            y[:, i] -= np.einsum("pk,pkr->pr", L[:, i, :i], y[:, :i])
+        y[:, i] /= L[:, i, i, None]
+    return y[:, :, 0] if vec else y
+
+
+def back_substitute(L: NDArray, b: NDArray) -> NDArray:
+    """Solve Lᵀ y = b for stacked lower-triangular L (P, n, n) and b (P, n)."""
+    y = np.array(b, dtype=float)
+    n = L.shape[1]
+    for i in range(n - 1, -1, -1):
+        if i < n - 1:
+            y[:, i] -= np.einsum("pk,pk->p", L[:, i + 1:, i], y[:, i + 1:])
+        y[:, i] /= L[:, i, i]
+    return y

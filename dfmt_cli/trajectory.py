@@ -1,0 +1,170 @@
+"""Optimal controls and states along connections and chains of connections.
+
+For a connection x₀ → x₁ of duration τ, with d = G(τ)⁻¹(x₁ − x̄(τ)):
+    u(t) = R⁻¹Bᵀ e^{Aᵀ(τ−t)} d                   (eqn optu)
+    x(t) = x̄(t) + G(t) e^{Aᵀ(τ−t)} d            (eqn exptraj)
+Everything is computed in staircase coordinates (where G keeps full relative precision) and
+mapped back. `rollout` steps the same trajectory with one exact transition matrix per edge, the
+cheap way to sample many edges densely for collision checking.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import expm
+
+from .batched import matvec, rows_matmul
+from .propagation import propagators
+from .steering import Connections, steer
+from .system import System
+
+
+def _solve_spd(G: NDArray, e: NDArray) -> NDArray:
+    """G⁻¹e for stacked SPD G (P, n, n), equilibrated by the diagonal first."""
+    s = np.sqrt(np.einsum("pii->pi", G))
+    y = np.linalg.solve(G / (s[:, :, None] * s[:, None, :]), (e / s)[:, :, None])[:, :, 0]
+    return y / s
+
+
+def costates(system: System, conns: Connections) -> NDArray:
+    """d = G(τ)⁻¹(x₁ − x̄(τ)) per connection, in staircase coordinates: (P, n)."""
+    V = system.staircase.V
+    prop = propagators(system, conns.tau, staircase=True)
+    x0s, x1s = rows_matmul(conns.x0, V), rows_matmul(conns.x1, V)
+    e = x1s - matvec(prop.Phi, x0s) - prop.k
+    return _solve_spd(prop.G, e)
+
+
+def sample_connections(system: System, conns: Connections,
+                       fractions: ArrayLike) -> tuple[NDArray, NDArray]:
+    """States (P, S, n) and controls (P, S, m) at t = f·τ for each fraction f ∈ [0, 1]."""
+    f = np.asarray(fractions, dtype=float)
+    P, S, n = len(conns), f.size, system.n
+    st = system.staircase
+    d = costates(system, conns)
+    t = (conns.tau[:, None] * f[None, :]).reshape(-1)
+    back = np.maximum(np.repeat(conns.tau, S) - t, 0.0)
+    prop_t = propagators(system, t, staircase=True)
+    prop_b = propagators(system, back, staircase=True)
+    x0s = np.repeat(rows_matmul(conns.x0, st.V), S, axis=0)
+    lam = np.einsum("kji,kj->ki", prop_b.Phi, np.repeat(d, S, axis=0))  # e^{Aᵀ(τ−t)} d
+    xs = matvec(prop_t.Phi, x0s) + prop_t.k + matvec(prop_t.G, lam)  # eqn exptraj
+    us = rows_matmul(lam, st.B @ system.R_inv)  # (R⁻¹Bᵀλ)ᵀ, eqn optu
+    x = rows_matmul(xs, st.V.T).reshape(P, S, n)
+    return x, us.reshape(P, S, system.m)
+
+
+def _hamiltonian(system: System) -> NDArray:
+    """H with (x̃, λ, 1)' = H (x̃, λ, 1): ẋ = Ax + BR⁻¹Bᵀλ + c, λ' = −Aᵀλ."""
+    st = system.staircase
+    n = system.n
+    H = np.zeros((2 * n + 1, 2 * n + 1))
+    H[:n, :n] = st.A
+    H[:n, n:2 * n] = st.Q
+    H[:n, 2 * n] = st.c
+    H[n:2 * n, n:2 * n] = -st.A.T
+    return H
+
+
+def rollout(system: System, conns: Connections, steps: int | NDArray) -> list[NDArray]:
+    """States at t = jτ/steps, j = 0 … steps, for each connection (a list of (steps+1, n)).
+
+    One exact transition matrix e^{HΔ} per connection, applied repeatedly: the states are those
+    of eqn exptraj to rounding, at a fraction of the cost of evaluating it at every time.
+    """
+    P, n = len(conns), system.n
+    steps = np.broadcast_to(np.asarray(steps, dtype=int), (P,))
+    if P == 0:
+        return []
+    st = system.staircase
+    d = costates(system, conns)
+    prop = propagators(system, conns.tau, staircase=True)
+    lam0 = np.einsum("kji,kj->ki", prop.Phi, d)  # λ(0) = e^{Aᵀτ} d
+    z = np.concatenate([rows_matmul(conns.x0, st.V), lam0, np.ones((P, 1))], axis=1)
+    dt = conns.tau / steps
+    E = expm(_hamiltonian(system)[None] * dt[:, None, None])
+    out = np.empty((P, int(steps.max()) + 1, n))
+    out[:, 0] = z[:, :n]
+    for j in range(1, int(steps.max()) + 1):
+        z = matvec(E, z)
+        out[:, j] = z[:, :n]
+    states = rows_matmul(out.reshape(-1, n), st.V.T).reshape(out.shape)
+    return [states[i, : steps[i] + 1] for i in range(P)]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """π*[x₀, …, x_K]: the concatenation of optimal connections between waypoints."""
+
+    system: System
+    waypoints: NDArray  # (K+1, n)
+    taus: NDArray  # (K,)
+    costs: NDArray  # (K,)
+
+    @property
+    def duration(self) -> float:
+        return float(self.taus.sum())
+
+    @property
+    def cost(self) -> float:
+        return float(self.costs.sum())
+
+    @property
+    def control_energy(self) -> float:
+        return float((self.costs - self.taus).sum())
+
+    @property
+    def segment_starts(self) -> NDArray:
+        return np.concatenate([[0.0], np.cumsum(self.taus)[:-1]]) if self.taus.size else np.zeros(0)
+
+    def connections(self) -> Connections:
+        return Connections(x0=self.waypoints[:-1], x1=self.waypoints[1:], tau=self.taus,
+                           cost=self.costs)
+
+    def at(self, t: ArrayLike) -> tuple[NDArray, NDArray]:
+        """States (T, n) and controls (T, m) at global times t ∈ [0, duration].
+
+        At a waypoint the control of the segment that starts there is reported (the control is
+        piecewise continuous; it may jump at waypoints).
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        K = self.taus.size
+        if K == 0:
+            return (np.repeat(self.waypoints[:1], t.size, axis=0),
+                    np.zeros((t.size, self.system.m)))
+        starts = self.segment_starts
+        seg = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, K - 1)
+        frac = np.clip((t - starts[seg]) / self.taus[seg], 0.0, 1.0)
+        x = np.empty((t.size, self.system.n))
+        u = np.empty((t.size, self.system.m))
+        conns = self.connections()
+        for k in np.unique(seg):
+            sel = np.nonzero(seg == k)[0]
+            one = Connections(x0=conns.x0[k:k + 1], x1=conns.x1[k:k + 1],
+                              tau=conns.tau[k:k + 1], cost=conns.cost[k:k + 1])
+            xs, us = sample_connections(self.system, one, frac[sel])
+            x[sel], u[sel] = xs[0], us[0]
+        return x, u
+
+    def sample(self, max_step: float) -> tuple[NDArray, NDArray, NDArray]:
+        """(t, x, u) with steps ≤ max_step that include every waypoint's time exactly."""
+        times = [np.zeros(1)]
+        for start, tau in zip(self.segment_starts, self.taus, strict=True):
+            k = max(1, int(np.ceil(tau / max_step)))
+            times.append(start + tau * np.arange(1, k + 1) / k)
+        t = np.concatenate(times)
+        x, u = self.at(t)
+        return t, x, u
+
+
+def chain(system: System, waypoints: ArrayLike, *, tau: float | None = None,
+          tau_max: float | None = None) -> Trajectory:
+    """π*[x₀, …, x_K] with optimal (τ*) or fixed-τ connections between consecutive waypoints."""
+    wp = np.atleast_2d(np.asarray(waypoints, dtype=float))
+    if wp.shape[0] < 2:
+        return Trajectory(system, wp, np.zeros(0), np.zeros(0))
+    conns = steer(system, wp[:-1], wp[1:], tau=tau, tau_max=tau_max)
+    return Trajectory(system, wp, conns.tau, conns.cost)

@@ -53,3 +53,26 @@ def back_substitute(L: NDArray, b: NDArray) -> NDArray:
             y[:, i] -= np.einsum("pk,pk->p", L[:, i + 1:, i], y[:, i + 1:])
         y[:, i] /= L[:, i, i]
     return y
+
+
+def expm_small(M: NDArray) -> NDArray:
+    """e^{M} for a stack of small-norm matrices (P, k, k): Taylor series plus squaring.
+
+    scipy.linalg.expm loops over a stack in Python; here the whole stack moves at once. Used for
+    the step matrices of collision rollouts, where ‖M‖ is a fraction of a step's dynamics.
+    """
+    norm = float(np.abs(M).sum(axis=1).max(initial=0.0))  # largest ‖M‖₁ of the stack
+    s = int(np.ceil(np.log2(max(norm / 0.25, 1.0))))
+    X = M / 2.0**s
+    x = norm / 2.0**s
+    terms, term = 1, x
+    while term > 1e-18 and terms < 30:  # ‖X‖^t / t! below rounding
+        terms += 1
+        term *= x / terms
+    k = M.shape[1]
+    E = np.broadcast_to(np.eye(k), M.shape).copy()
+    for p in range(terms, 0, -1):  # Horner: I + X/1 (I + X/2 (I + …))
+        E = np.eye(k) + np.matmul(X, E) / p
+    for _ in range(s):
+        E = np.matmul(E, E)
+    return E

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
+import numpy as np
 import typer
 from rich.console import Console
+from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from .errors import DfmtError
@@ -45,11 +49,136 @@ def _not_yet(what: str) -> None:
     raise typer.Exit(code=2)
 
 
+def _radius_option(value: str | None) -> float | str | None:
+    if value is None:
+        return None
+    if value in ("theorem", "default", "calibrated"):
+        return value
+    try:
+        r = float(value)
+    except ValueError:
+        raise DfmtError(f"must be a positive number, 'theorem' or 'default', got '{value}'",
+                        field="--radius") from None
+    if not r > 0 or not np.isfinite(r):
+        raise DfmtError(f"must be positive, got {value}", field="--radius")
+    return r
+
+
+def _positive(value: float | None, name: str) -> float | None:
+    if value is not None and not value > 0:
+        raise DfmtError(f"must be positive, got {value}", field=name)
+    return value
+
+
 @app.command()
 @user_errors
-def solve(problem: str = typer.Argument(..., help="The problem file (YAML).")) -> None:
-    """Plan a trajectory for a YAML problem with DFMT* or DPRM* (JSON + PNG outputs)."""
-    _not_yet("dfmt solve")
+def solve(
+    problem: Path = typer.Argument(..., help="The problem file (YAML, see problems/README.md)."),
+    out: Path | None = typer.Option(None, "--out", "-o",
+                                    help="Output directory [default: outputs/<problem name>]."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an earlier result in --out."),
+    algorithm: str | None = typer.Option(None, help="dfmt | dprm"),
+    connection: str | None = typer.Option(None, help="optimal (τ*) | fixed"),
+    tau: float | None = typer.Option(None, help="Arrival time of every edge (connection fixed)."),
+    samples: int | None = typer.Option(None, "--samples", "-n", help="Number of samples N."),
+    seed: int | None = typer.Option(None, help="Random seed of the sampler."),
+    sampler: str | None = typer.Option(None, help="uniform | halton"),
+    radius: str | None = typer.Option(
+        None, help="Cost threshold r: a number, 'theorem' (r_N of Theorem IV.1) or 'default' "
+                   "(calibrated: mean forward-neighbour count k0·log N)."),
+    eta: float | None = typer.Option(None, help="η of the theorem's r_N."),
+    k0: float | None = typer.Option(None, help="Neighbour-count constant of the default radius."),
+    collision_resolution: float | None = typer.Option(
+        None, help="Largest position step between collision checks along an edge."),
+    cache: Path | None = typer.Option(None, help="A neighbour cache from `dfmt cache build`."),
+    plot: bool = typer.Option(True, "--plot/--no-plot", help="Write plot.png."),
+) -> None:
+    """Plan a trajectory with DFMT* or DPRM*; write trajectory.json and plot.png.
+
+    Every planner field of the problem file can be overridden here. The result directory is
+    outputs/<problem name>/ unless --out is given; an existing result is never overwritten
+    without --force.
+    """
+    from .output import refuse_overwrite, result_document, write_json
+    from .problem_io import load_problem
+    from .solve import solve as run_solve
+
+    prob = load_problem(problem)
+    r = _radius_option(radius)
+    changes = dict(algorithm=algorithm, connection=connection, tau=_positive(tau, "--tau"),
+                   samples=samples, seed=seed, sampler=sampler, eta=eta,
+                   k0=_positive(k0, "--k0"),
+                   collision_resolution=_positive(collision_resolution,
+                                                  "--collision-resolution"))
+    prob = validated_overrides(prob, changes, r)
+    out_dir = out if out is not None else Path("outputs") / prob.name
+    targets = [out_dir / "trajectory.json"] + ([out_dir / "plot.png"] if plot else [])
+    refuse_overwrite(targets, force)
+    roadmap = None
+    if cache is not None:
+        from .cache import roadmap_from_cache
+
+        roadmap, message = roadmap_from_cache(cache, prob)
+        console.print(message)
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                  console=err_console, transient=True) as progress:
+        task = progress.add_task("starting", total=None)
+        result = run_solve(prob, roadmap=roadmap,
+                           progress=lambda msg: progress.update(task, description=msg))
+    write_json(targets[0], result_document(result))
+    if plot:
+        from .plot import render
+
+        render(result, targets[1])
+    print_summary(result, targets)
+    if not result.solved:
+        raise typer.Exit(code=1)
+
+
+def validated_overrides(prob, changes: dict, radius: float | str | None):
+    """Apply command-line overrides through the same validation as the problem file."""
+    from .problem_io import validate_planner
+
+    planner = dict(vars(prob.planner))
+    planner.update({k: v for k, v in changes.items() if v is not None})
+    if radius is not None:
+        planner["radius"] = None if radius in ("default", "calibrated") else radius
+    return dataclasses.replace(prob, planner=validate_planner(planner, source="command line"))
+
+
+def print_summary(result, targets: list[Path]) -> None:
+    cfg = result.config
+    plan = result.plan
+    table = Table(show_header=False, box=None, pad_edge=False)
+    table.add_column(style="bold")
+    table.add_column()
+    alg = "DFMT*" if cfg.algorithm == "dfmt" else "DPRM*"
+    conn = "optimal τ*" if cfg.connection == "optimal" else f"fixed τ = {cfg.tau:g}"
+    table.add_row("problem", f"{result.problem.name} ({result.problem.system.describe()})")
+    table.add_row("planner", f"{alg}, {conn}, N = {result.counts['samples']}, "
+                             f"{cfg.sampler} samples, seed {cfg.seed}")
+    table.add_row("threshold", result.roadmap.threshold.describe())
+    if plan.solved:
+        traj = result.trajectory
+        table.add_row("status", "[green]solved[/]")
+        table.add_row("cost", f"{traj.cost:.6g}  (duration {traj.duration:.6g} + control energy "
+                              f"{traj.control_energy:.6g}), {plan.path.size - 1} segments")
+        v = result.verification
+        table.add_row("verified", f"{'collision-free' if v.collision_free else '[red]COLLISION[/]'}"
+                                  f" at resolution {v.resolution:.3g}")
+    else:
+        table.add_row("status", f"[red]failed[/]: {plan.reason}")
+    t = result.timing
+    table.add_row("time", ", ".join(f"{k} {v:.3f}s" for k, v in t.items())
+                  + f"  (total {sum(t.values()):.3f}s)")
+    c = result.counts
+    table.add_row("counts", f"{c['edges']:,} edges, {c['cost_evaluations']:,} cost evaluations, "
+                            f"{c['collision_checks']:,} collision checks, tree {c['tree_size']:,}"
+                            f" nodes")
+    for note in result.notes:
+        table.add_row("note", note)
+    table.add_row("wrote", ", ".join(str(p) for p in targets))
+    console.print(table)
 
 
 @cache_app.command("build")

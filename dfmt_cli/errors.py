@@ -25,8 +25,9 @@ class DfmtError(Exception):
         return type(self)(self.message, field=field, source=source or self.source)
 
     def __str__(self) -> str:
-        where = ": ".join(part for part in (self.source, self.field) if part)
-        return f"{where}: {self.message}" if where else self.message
+        # Messages are predicates of their field: "goal.center has 3 entries, …".
+        text = f"{self.field} {self.message}" if self.field else self.message
+        return f"{self.source}: {text}" if self.source else text
 
 
 class CacheError(DfmtError):

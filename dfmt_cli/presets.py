@@ -29,8 +29,8 @@ def double_integrator(dim: int = 2, gravity: float | ArrayLike = 0.0,
     the last axis) or a d-vector of constant accelerations, entering as c = (0, g). R = r·I or a
     d×d matrix.
     """
-    if dim not in (1, 2, 3):
-        raise DfmtError(f"must be 1, 2 or 3, got {dim}", field="dim")
+    if isinstance(dim, bool) or dim not in (1, 2, 3) or not isinstance(dim, int):
+        raise DfmtError(f"must be 1, 2 or 3, got {dim!r}", field="dim")
     d = int(dim)
     A = np.zeros((2 * d, 2 * d))
     A[:d, d:] = np.eye(d)
@@ -58,8 +58,8 @@ def clohessy_wiltshire(mean_motion: float = 1.0, dim: int = 3, r: float | ArrayL
     `dim` = 2 gives the in-plane (x, y) model. A has eigenvalues 0, 0, ±in (and ±in for z): a
     real drift system whose free motion is not a straight line.
     """
-    if dim not in (2, 3):
-        raise DfmtError(f"must be 2 (in-plane) or 3, got {dim}", field="dim")
+    if isinstance(dim, bool) or not isinstance(dim, int) or dim not in (2, 3):
+        raise DfmtError(f"must be 2 (in-plane) or 3, got {dim!r}", field="dim")
     if not mean_motion > 0:
         raise DfmtError(f"must be positive, got {mean_motion}", field="mean_motion")
     w = float(mean_motion)
@@ -89,8 +89,12 @@ def quadrotor(gravity: float = 9.81, mass: float = 1.0, inertia: float = 0.01,
     controllability indices are (2, 4, 4): thrust reaches z in two integrations, each torque
     reaches a horizontal position in four.
     """
-    if not mass > 0 or not inertia > 0:
-        raise DfmtError("mass and inertia must be positive", field="mass")
+    for name, value in (("mass", mass), ("inertia", inertia)):
+        if not value > 0:
+            raise DfmtError(f"must be positive, got {value}", field=name)
+    if gravity == 0:
+        raise DfmtError("must be nonzero: without gravity tilting produces no horizontal "
+                        "acceleration and (A, B) is not controllable", field="gravity")
     g = float(gravity)
     A = np.zeros((10, 10))
     A[0:3, 3:6] = np.eye(3)
@@ -119,20 +123,20 @@ def from_preset(name: str, params: dict[str, Any]) -> System:
     import difflib
     import inspect
 
-    if name not in PRESETS:
+    if not isinstance(name, str) or name not in PRESETS:
         close = difflib.get_close_matches(name, PRESETS, n=1)
         hint = f"; did you mean '{close[0]}'?" if close else ""
-        raise DfmtError(f"unknown preset '{name}' (known: {', '.join(PRESETS)}){hint}",
+        raise DfmtError(f"'{name}' is not a known preset (known: {', '.join(PRESETS)}){hint}",
                         field="preset")
-    factory = PRESETS[name]
+    factory = PRESETS[str(name)]
     allowed = [p for p in inspect.signature(factory).parameters]
     for key in params:
         if key not in allowed:
             close = difflib.get_close_matches(key, allowed, n=1)
             hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise DfmtError(f"unknown parameter for preset '{name}' (allowed: "
+            raise DfmtError(f"is not a parameter of preset '{name}' (allowed: "
                             f"{', '.join(allowed)}){hint}", field=key)
     try:
         return factory(**params)
     except (TypeError, ValueError) as exc:
-        raise DfmtError(f"invalid parameters for preset '{name}': {exc}") from None
+        raise DfmtError(f"has invalid parameters: {exc}", field="preset") from None

@@ -49,9 +49,11 @@ def _coefficients(system: System, staircase: bool) -> tuple[NDArray, NDArray, ND
     return system.A, system.Q, system.c
 
 
-def _taylor_at_zero(A: NDArray, Q: NDArray, c: NDArray,
-                    terms: int) -> tuple[NDArray, NDArray, NDArray]:
+@lru_cache(maxsize=64)
+def _taylor_at_zero(system: System, staircase: bool) -> tuple[NDArray, NDArray, NDArray]:
     """Coefficients at τ = 0: e^{At} = Σ t^p Φ_p, k(t) = Σ t^p k_p, G(t) = Σ t^p G_p."""
+    A, Q, c = _coefficients(system, staircase)
+    terms = _TAYLOR_TERMS
     n = A.shape[0]
     Phi_p = np.zeros((terms + 1, n, n))
     k_p = np.zeros((terms + 1, n))
@@ -81,14 +83,13 @@ def propagators(system: System, taus: ArrayLike, *, staircase: bool = False) -> 
     taus = np.atleast_1d(np.asarray(taus, dtype=float))
     if np.any(taus < 0) or not np.all(np.isfinite(taus)):
         raise ValueError("propagation times must be finite and non-negative")
-    A, Q, c = _coefficients(system, staircase)
     a = system.A_norm
     if a > 0:
         s = np.ceil(np.log2(np.maximum(taus * a / _THETA, 1.0))).astype(int)
     else:
         s = np.zeros(taus.shape, dtype=int)
     t = taus / np.exp2(s)
-    Phi_p, k_p, G_p = _taylor_at_zero(A, Q, c, _TAYLOR_TERMS)
+    Phi_p, k_p, G_p = _taylor_at_zero(system, staircase)
     powers = t[:, None] ** np.arange(_TAYLOR_TERMS + 1)[None, :]
     Phi = np.tensordot(powers, Phi_p, axes=(1, 0))
     k = powers @ k_p

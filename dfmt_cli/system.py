@@ -23,6 +23,8 @@ _INDEPENDENCE_TOL = 1e-9
 
 def _as_array(value: ArrayLike, name: str) -> NDArray:
     try:
+        if np.asarray(value).dtype == bool:
+            raise DfmtError("must contain numbers, not booleans", field=name)
         return np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise DfmtError(f"must contain only numbers in a rectangular layout ({exc})",
@@ -120,8 +122,8 @@ class System:
         rank = len(self._column_search()[0])
         if rank < n:
             raise DfmtError(
-                f"(A, B) is not controllable: the controllability matrix [B AB … A^{n - 1}B] "
-                f"has rank {rank}, but the system has {n} states", field="B")
+                f"does not make (A, B) controllable: the controllability matrix "
+                f"[B AB … A^{n - 1}B] has rank {rank}, but the system has {n} states", field="B")
 
     # ---- sizes ------------------------------------------------------------------------------
     @property

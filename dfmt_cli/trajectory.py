@@ -14,10 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import expm
 
-from .batched import matvec, rows_matmul
-from .propagation import propagators
+from .batched import expm_small, matvec, rows_matmul
+from .propagation import Propagators, propagators
 from .steering import Connections, steer
 from .system import System
 
@@ -29,10 +28,12 @@ def _solve_spd(G: NDArray, e: NDArray) -> NDArray:
     return y / s
 
 
-def costates(system: System, conns: Connections) -> NDArray:
+def costates(system: System, conns: Connections,
+             prop: Propagators | None = None) -> NDArray:
     """d = G(τ)⁻¹(x₁ − x̄(τ)) per connection, in staircase coordinates: (P, n)."""
     V = system.staircase.V
-    prop = propagators(system, conns.tau, staircase=True)
+    if prop is None:
+        prop = propagators(system, conns.tau, staircase=True)
     x0s, x1s = rows_matmul(conns.x0, V), rows_matmul(conns.x1, V)
     e = x1s - matvec(prop.Phi, x0s) - prop.k
     return _solve_spd(prop.G, e)
@@ -69,30 +70,39 @@ def _hamiltonian(system: System) -> NDArray:
     return H
 
 
-def rollout(system: System, conns: Connections, steps: int | NDArray) -> list[NDArray]:
-    """States at t = jτ/steps, j = 0 … steps, for each connection (a list of (steps+1, n)).
+def initial_costates(system: System, conns: Connections) -> NDArray:
+    """z(0) = (x̃₀, λ(0), 1) per connection, λ(0) = e^{Aᵀτ} d: the start of `rollout`."""
+    P = len(conns)
+    prop = propagators(system, conns.tau, staircase=True)
+    d = costates(system, conns, prop)
+    lam0 = np.einsum("kji,kj->ki", prop.Phi, d)
+    return np.concatenate([rows_matmul(conns.x0, system.staircase.V), lam0, np.ones((P, 1))],
+                          axis=1)
 
-    One exact transition matrix e^{HΔ} per connection, applied repeatedly: the states are those
-    of eqn exptraj to rounding, at a fraction of the cost of evaluating it at every time.
+
+def rollout(system: System, conns: Connections, steps: int | NDArray,
+            z0: NDArray | None = None) -> NDArray:
+    """States at t = jτ/steps_e, j = 0 … S, for each connection e: (P, S + 1, n), S = max steps.
+
+    One exact transition matrix E = e^{HΔ} per connection (Δ = τ/steps_e), and its powers by
+    doubling: z_{m+j} = E^m z_j for all j < m at once, so the states of every connection at every
+    step come from log₂ S batched products. Rows beyond a connection's own steps_e continue the
+    same free-costate motion past x₁ and are to be ignored by the caller. `z0` (from
+    `initial_costates`) can be passed in when the same connections are rolled out again.
     """
     P, n = len(conns), system.n
     steps = np.broadcast_to(np.asarray(steps, dtype=int), (P,))
+    S = int(steps.max(initial=0))
     if P == 0:
-        return []
-    st = system.staircase
-    d = costates(system, conns)
-    prop = propagators(system, conns.tau, staircase=True)
-    lam0 = np.einsum("kji,kj->ki", prop.Phi, d)  # λ(0) = e^{Aᵀτ} d
-    z = np.concatenate([rows_matmul(conns.x0, st.V), lam0, np.ones((P, 1))], axis=1)
-    dt = conns.tau / steps
-    E = expm(_hamiltonian(system)[None] * dt[:, None, None])
-    out = np.empty((P, int(steps.max()) + 1, n))
-    out[:, 0] = z[:, :n]
-    for j in range(1, int(steps.max()) + 1):
-        z = matvec(E, z)
-        out[:, j] = z[:, :n]
-    states = rows_matmul(out.reshape(-1, n), st.V.T).reshape(out.shape)
-    return [states[i, : steps[i] + 1] for i in range(P)]
+        return np.zeros((0, S + 1, n))
+    z = initial_costates(system, conns) if z0 is None else z0
+    E = expm_small(_hamiltonian(system)[None] * (conns.tau / steps)[:, None, None])
+    Z = z[:, None, :]  # (P, m, 2n+1): states 0 … m−1
+    while Z.shape[1] < S + 1:
+        Z = np.concatenate([Z, np.matmul(Z, E.transpose(0, 2, 1))], axis=1)
+        E = E @ E
+    states = Z[:, : S + 1, :n]
+    return rows_matmul(states.reshape(-1, n), system.staircase.V.T).reshape(P, S + 1, n)
 
 
 @dataclass(frozen=True)

@@ -197,12 +197,14 @@ def test_rollout_steps_along_the_closed_form_trajectory(any_system):
     x0, x1 = pairs_for(any_system, 5, seed=8, scale=0.5)
     conns = steer(any_system, x0, x1, tau_max=TAU_MAX)
     steps = np.array([4, 10, 33, 64, 100])
-    for i, states in enumerate(rollout(any_system, conns, steps)):
+    states = rollout(any_system, conns, steps)
+    assert states.shape == (5, 101, any_system.n)
+    for i in range(5):
         f = np.arange(steps[i] + 1) / steps[i]
         one = Connections(x0[i:i + 1], x1[i:i + 1], conns.tau[i:i + 1], conns.cost[i:i + 1])
         X, _ = sample_connections(any_system, one, f)
         scale = 1.0 + np.abs(X).max()
-        assert np.abs(states - X[0]).max() < 1e-8 * scale
+        assert np.abs(states[i, : steps[i] + 1] - X[0]).max() < 1e-8 * scale
 
 
 def test_chain_concatenates_connections_and_samples_every_waypoint():

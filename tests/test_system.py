@@ -35,7 +35,7 @@ def test_malformed_systems_raise_a_readable_error_naming_the_field(kwargs, field
 
 def test_uncontrollable_pair_reports_the_rank_of_the_controllability_matrix():
     # Two decoupled integrators, only one actuated: rank 1 of 2.
-    with pytest.raises(DfmtError, match=r"not controllable.*rank 1.*2 states"):
+    with pytest.raises(DfmtError, match=r"B does not make \(A, B\) controllable.*rank 1.*2 states"):
         System(A=[[0, 0], [0, 0]], B=[[1], [0]])
     # A position–velocity pair whose input only reaches a third, decoupled state.
     A = np.zeros((3, 3))

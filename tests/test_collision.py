@@ -1,0 +1,75 @@
+"""CollisionFree checks the whole connection: resolution, all state bounds, obstacles."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dfmt_cli import presets, steer
+from dfmt_cli.collision import CollisionChecker
+from dfmt_cli.geometry import Box
+from dfmt_cli.problem import StateBounds, Workspace
+
+DI = presets.double_integrator(dim=2)
+BOUNDS = StateBounds(np.array([0, 0, -1, -1.0]), np.array([1, 1, 1, 1.0]))
+
+
+def checker(obstacles=(), resolution=0.005):
+    return CollisionChecker(DI, BOUNDS, Workspace((0, 1), tuple(obstacles)), resolution)
+
+
+def test_consecutive_samples_are_closer_than_the_resolution():
+    ch = checker(resolution=0.002)
+    rng = np.random.default_rng(0)
+    x0 = rng.uniform(BOUNDS.lower, BOUNDS.upper, (20, 4))
+    x1 = rng.uniform(BOUNDS.lower, BOUNDS.upper, (20, 4))
+    conns = steer(DI, x0, x1)
+    states, steps, _ = ch.sample_edges(conns)
+    for i in range(20):
+        pos = states[i, : steps[i] + 1, :2]
+        assert np.linalg.norm(np.diff(pos, axis=0), axis=1).max() < 0.002
+        assert np.allclose(states[i, steps[i]], x1[i], atol=1e-9)
+
+
+def test_an_edge_through_a_wall_collides_although_both_ends_are_free():
+    wall = Box(np.array([0.45, 0.0]), np.array([0.55, 1.0]))
+    ch = checker([wall])
+    conns = steer(DI, [[0.2, 0.5, 0, 0]], [[0.8, 0.5, 0, 0]])
+    assert not ch.edges_free(conns)[0]
+    assert ch.states_valid(np.array([[0.2, 0.5, 0, 0], [0.8, 0.5, 0, 0]])).all()
+
+
+def test_a_thin_wall_between_coarse_samples_is_still_found():
+    wall = Box(np.array([0.5, 0.0]), np.array([0.5005, 1.0]))  # thinner than the resolution
+    conns = steer(DI, [[0.1, 0.5, 0, 0]], [[0.9, 0.5, 0, 0]])
+    assert not checker([wall], resolution=0.01).edges_free(conns)[0]
+
+
+def test_velocity_limits_are_checked_along_the_edge_not_only_at_its_ends():
+    # Both ends at rest, far apart and quick: the middle of the edge is faster than |v| ≤ 1.
+    conns = steer(DI, [[0.0, 0.5, 0, 0]], [[1.0, 0.5, 0, 0]], tau=0.8)
+    ch = checker()
+    assert not ch.edges_free(conns)[0]
+    slow = steer(DI, [[0.0, 0.5, 0, 0]], [[1.0, 0.5, 0, 0]], tau=3.0)
+    assert ch.edges_free(slow)[0]
+
+
+def test_position_bounds_are_checked_along_the_edge():
+    # Start moving out of the box fast: the trajectory leaves [0, 1] before coming back.
+    conns = steer(DI, [[0.05, 0.5, -1.0, 0]], [[0.3, 0.5, 0, 0]], tau=1.0)
+    assert not checker().edges_free(conns)[0]
+
+
+def test_touching_an_obstacle_counts_as_collision():
+    box = Box(np.array([0.4, 0.6]), np.array([0.6, 0.8]))
+    # a straight constant-velocity edge along y = 0.6 touches the box's bottom face
+    conns = steer(DI, [[0.1, 0.6, 0.5, 0]], [[0.9, 0.6, 0.5, 0]], tau=1.6)
+    assert not checker([box]).edges_free(conns)[0]
+    below = steer(DI, [[0.1, 0.59, 0.5, 0]], [[0.9, 0.59, 0.5, 0]], tau=1.6)
+    assert checker([box]).edges_free(below)[0]
+
+
+def test_counts_are_kept():
+    ch = checker()
+    conns = steer(DI, np.full((3, 4), 0.5), np.full((3, 4), 0.55) * [1, 1, 0, 0])
+    ch.edges_free(conns)
+    assert ch.stats.edges_checked == 3 and ch.stats.segments_checked > 0

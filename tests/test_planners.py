@@ -1,0 +1,134 @@
+"""DFMT* is Algorithm 1 exactly; DPRM* is the shortest path of the collision-free graph."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from dfmt_cli.neighbours import NeighbourGraph, PairSet
+from dfmt_cli.planners import dfmt, dprm
+
+
+def random_graph(seed: int, N: int = 120, p: float = 0.08):
+    rng = np.random.default_rng(seed)
+    mask = rng.random((N, N)) < p
+    np.fill_diagonal(mask, False)
+    src, dst = np.nonzero(mask)
+    cost = rng.uniform(0.1, 1.0, src.size)
+    pairs = PairSet(src.astype(np.int64), dst.astype(np.int64), cost, cost * 0.5)
+    blocked = rng.random(src.size) < 0.3  # these edges are "in collision"
+    blocked_set = {(int(a), int(b)) for a, b, k in zip(src, dst, blocked, strict=True) if k}
+    goal = np.zeros(N, bool)
+    goal[rng.choice(N, 3, replace=False)] = True
+    goal[0] = False
+    return NeighbourGraph.from_pairs(N, pairs), blocked_set, goal
+
+
+def checker_for(blocked, calls):
+    def check(src, dst, tau, cost):
+        calls.append(len(src))
+        return np.array([(int(a), int(b)) not in blocked for a, b in zip(src, dst, strict=True)])
+    return check
+
+
+def literal_algorithm_1(graph, start, goal, blocked):
+    """Algorithm 1 transcribed line by line, one x at a time (the reference)."""
+    N = graph.num_nodes
+    cost = {start: 0.0}
+    parent = {}
+    W = set(range(N)) - {start}
+    H = {start}
+    z = start
+    while not goal[z]:
+        H_new = set()
+        X_near = [int(x) for x in graph.indices[graph.forward(z)] if int(x) in W]
+        for x in X_near:
+            sl = graph.backward(x)
+            Y = [(cost[int(y)] + float(c), int(y)) for y, c in
+                 zip(graph.bwd_indices[sl], graph.bwd_cost[sl], strict=True) if int(y) in H]
+            best, y_min = min(Y)
+            if (y_min, x) not in blocked:
+                parent[x], cost[x] = y_min, best
+                H_new.add(x)
+                W.discard(x)
+        H = (H | H_new) - {z}
+        if not H:
+            return None
+        z = min(H, key=lambda v: (cost[v], v))
+    path = [z]
+    while path[-1] in parent:
+        path.append(parent[path[-1]])
+    return path[::-1], cost[z]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_batched_dfmt_equals_the_literal_algorithm(seed):
+    graph, blocked, goal = random_graph(seed)
+    calls = []
+    plan = dfmt(graph, 0, goal, checker_for(blocked, calls))
+    ref = literal_algorithm_1(graph, 0, goal, blocked)
+    if ref is None:
+        assert plan.status == "failed" and "wavefront" in plan.reason
+        assert not np.isfinite(plan.cost) and plan.path.size == 0
+    else:
+        assert plan.solved
+        assert plan.path.tolist() == ref[0]
+        assert plan.cost == pytest.approx(ref[1], rel=1e-12)
+        assert plan.edge_cost.sum() == pytest.approx(plan.cost, rel=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_dprm_is_dijkstra_on_the_collision_free_graph_and_dfmt_never_beats_it(seed):
+    graph, blocked, goal = random_graph(seed)
+    plan = dprm(graph, 0, goal, checker_for(blocked, []))
+    src = np.repeat(np.arange(graph.num_nodes), np.diff(graph.indptr))
+    free = np.array([(int(a), int(b)) not in blocked for a, b in
+                     zip(src, graph.indices, strict=True)])
+    M = csr_matrix((graph.cost[free], (src[free], graph.indices[free])),
+                   shape=(graph.num_nodes,) * 2)
+    dist = dijkstra(M, indices=0)
+    best = dist[goal].min()
+    if np.isfinite(best):
+        assert plan.solved and plan.cost == pytest.approx(best, rel=1e-12)
+        assert goal[plan.path[-1]]
+        fmt = dfmt(graph, 0, goal, checker_for(blocked, []))
+        if fmt.solved:
+            assert fmt.cost >= plan.cost * (1 - 1e-12)
+    else:
+        assert not plan.solved and "not reachable" in plan.reason
+
+
+def test_dfmt_never_checks_the_same_colliding_edge_twice():
+    graph, blocked, goal = random_graph(3, N=200, p=0.1)
+    seen = []
+
+    def check(src, dst, tau, cost):
+        pairs = list(zip(src.tolist(), dst.tolist(), strict=True))
+        seen.extend(pairs)
+        return np.array([p not in blocked for p in pairs])
+
+    dfmt(graph, 0, goal, check)
+    assert len(seen) == len(set(seen))
+
+
+def test_a_start_inside_the_goal_region_is_an_empty_solution():
+    graph, blocked, goal = random_graph(1)
+    goal[0] = True
+    for planner in (dfmt, dprm):
+        plan = planner(graph, 0, goal, checker_for(blocked, []))
+        assert plan.solved and plan.path.tolist() == [0] and plan.cost == 0.0
+
+
+def test_an_unreachable_goal_is_a_failure_with_a_reason_never_a_partial_cost():
+    graph, _, goal = random_graph(2)
+    goal_nodes = set(np.flatnonzero(goal).tolist())
+    src = np.repeat(np.arange(graph.num_nodes), np.diff(graph.indptr))
+    blocked = {(int(a), int(b)) for a, b in zip(src, graph.indices, strict=True)
+               if int(b) in goal_nodes}
+    for planner, words in ((dfmt, "wavefront H emptied"), (dprm, "not reachable")):
+        plan = planner(graph, 0, goal, checker_for(blocked, []))
+        assert plan.status == "failed" and words in plan.reason
+        assert plan.path.size == 0 and plan.cost == float("inf")
+        assert plan.tree_size > 10  # it did explore before giving up

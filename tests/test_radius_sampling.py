@@ -1,0 +1,97 @@
+"""SampleFree and the three cost-threshold modes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dfmt_cli import presets
+from dfmt_cli.neighbours import all_pairs
+from dfmt_cli.problem_io import load_problem
+from dfmt_cli.radius import (
+    calibrated_radius,
+    default_k0,
+    fmt_k0,
+    small_time_det_constant,
+    theorem_radius,
+    unit_ball_volume,
+)
+from dfmt_cli.sampling import draw_candidates, sample_free
+
+MAZE = "problems/maze_di.yaml"
+
+
+def test_free_samples_are_the_collision_free_members_of_the_candidate_stream():
+    problem = load_problem(MAZE)
+    free = sample_free(problem, 1500, seed=3, sampler="uniform")
+    cand = draw_candidates(problem.bounds, "uniform", 3, free.drawn)
+    keep = ~problem.workspace.in_collision(cand)
+    assert np.array_equal(cand[keep], free.states)
+    assert keep[-1]  # the last candidate drawn is the last sample kept
+    assert not problem.workspace.in_collision(free.states).any()
+    assert problem.bounds.contains(free.states).all()
+
+
+@pytest.mark.parametrize("sampler", ["uniform", "halton"])
+def test_sampling_is_deterministic_and_estimates_the_free_volume(sampler):
+    problem = load_problem(MAZE)
+    a = sample_free(problem, 4000, seed=1, sampler=sampler)
+    b = sample_free(problem, 4000, seed=1, sampler=sampler)
+    assert np.array_equal(a.states, b.states)
+    assert not np.array_equal(a.states, sample_free(problem, 4000, 2, sampler).states)
+    # obstacles cover 0.6·0.05 + 0.6·0.05 + 0.05·0.2 = 0.07 of the unit square
+    assert a.free_volume == pytest.approx(4 * 0.93, rel=0.02)
+
+
+def test_theorem_constant_matches_the_double_integrator_closed_form():
+    # 1-D: det G(τ) = τ⁴/12, D = 4, so lim det G / τ^D = 1/12; ζ₂ = π.
+    s = presets.double_integrator(dim=1)
+    assert small_time_det_constant(s) == pytest.approx(1 / 12, rel=1e-6)
+    r = theorem_radius(s, 1000, eta=0.5, free_volume=4.0)
+    C_mu = math.pi * math.sqrt(1 / 12)
+    C = (6 ** (2 + 2) * 2 ** 1 * 4.0 / (C_mu * 3)) ** (1 / 3)
+    assert r.value == pytest.approx(1.5 ** (1 / 3) * C * (math.log(1000) / 1000) ** (1 / 3))
+    assert r.details["C_mu"] == pytest.approx(C_mu)
+    # it shrinks with N like (log N / N)^{1/D̃}
+    assert theorem_radius(s, 8000, 0.5, 4.0).value < r.value
+    # 2-D: the constant factorises per axis
+    assert small_time_det_constant(presets.double_integrator(dim=2)) == pytest.approx(1 / 144,
+                                                                                      rel=1e-6)
+    assert unit_ball_volume(3) == pytest.approx(4 / 3 * math.pi)
+
+
+def test_the_theorem_radius_is_very_conservative_on_the_maze():
+    """At N = 2000, r_N is about a whole path's cost (≈ 7): most samples are neighbours."""
+    problem = load_problem(MAZE)
+    free = sample_free(problem, 2000, 0, "uniform")
+    r = theorem_radius(problem.system, 2000, 0.5, free.free_volume)
+    assert 5.0 < r.value < 8.0
+    pick = free.states[::40]
+    pairs = all_pairs(problem.system, pick, free.states, r.value)
+    assert len(pairs) / (pick.shape[0] * 2000) > 0.5
+
+
+@pytest.mark.parametrize("connection", ["optimal", "fixed"])
+def test_calibrated_radius_gives_the_target_mean_neighbour_count(connection):
+    problem = load_problem(MAZE)
+    pts = sample_free(problem, 800, 0, "uniform").states
+    k0 = 6.0
+    th = calibrated_radius(problem.system, pts, connection=connection, tau=0.5, k0=k0,
+                           free_volume=3.72)
+    pick = np.unique(np.linspace(0, 799, 200).round().astype(int))
+    pairs = all_pairs(problem.system, pts[pick], pts, th.value + 1e-12, connection=connection,
+                      tau=0.5)
+    own = pairs.dst == pick[pairs.src]
+    mean = np.count_nonzero((pairs.cost < th.value) & ~own) / pick.size
+    assert mean == pytest.approx(k0 * math.log(800), abs=1.0 / pick.size + 1e-9)
+    assert th.details["gamma"] == pytest.approx(
+        th.value / (math.log(800) / 800) ** (1 / problem.system.D_tilde))
+
+
+def test_default_k0_is_fmt_star_constant_in_the_cost_ball_dimension_capped_at_8():
+    assert fmt_k0(presets.double_integrator(dim=2)) == pytest.approx(2**6 * math.e / 6)
+    assert default_k0(presets.double_integrator(dim=2)) == 8.0
+    one = presets.double_integrator(dim=1)  # D̃ = 3: 8e/3 < 8
+    assert default_k0(one) == pytest.approx(8 * math.e / 3)

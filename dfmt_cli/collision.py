@@ -50,35 +50,48 @@ class CollisionChecker:
         sample already showed it invalid (P,).
 
         Steps are refined per connection until consecutive positions are closer than the
-        resolution: from 16 steps, multiplied by ⌈longest segment / resolution⌉ until it holds.
-        With `reject`, a connection one of whose samples lies outside M or inside an obstacle
-        is settled at once: that point is on the true trajectory, so the edge is in collision
-        whatever the resolution, and most rejected edges never need the fine pass.
+        resolution: from 16 steps, multiplied by 1.5 ⌈longest segment / resolution⌉ (chords
+        under-estimate the arc) until it holds; only connections still short of it are rolled
+        out again. With `reject`, a connection one of whose samples lies outside M or inside an
+        obstacle is settled at once: that point is on the true trajectory, so the edge is in
+        collision whatever the resolution, and most rejected edges never need the fine pass.
         """
         res = self.resolution if resolution is None else resolution
         P = len(conns)
         steps = np.full(P, _INITIAL_STEPS)
         invalid = np.zeros(P, dtype=bool)
-        pos_idx = list(self.workspace.position_indices)
         z0 = initial_costates(self.system, conns)
+        todo = np.arange(P)
+        finished: list[tuple[NDArray, NDArray]] = []  # (edge indices, their states) per pass
         for _ in range(_MAX_REFINEMENTS):
-            states = rollout(self.system, conns, steps, z0)
-            rows = np.arange(states.shape[1])[None, :]
+            sub = Connections(conns.x0[todo], conns.x1[todo], conns.tau[todo], conns.cost[todo])
+            states = rollout(self.system, sub, steps[todo], z0[todo])
+            live = np.arange(states.shape[1])[None, :] <= steps[todo, None]
             if reject:
-                live = rows <= steps[:, None]
-                flat = states[live]
-                bad = ~self.bounds.contains(flat) | self.workspace.in_collision(flat)
-                owner = np.nonzero(live)[0]
-                invalid[owner[bad]] = True
-            seg = np.linalg.norm(np.diff(states[:, :, pos_idx], axis=1), axis=2)
-            seg[rows[:, :-1] >= steps[:, None]] = 0.0
+                # rows beyond an edge's own steps repeat nothing harmful: they continue the
+                # same motion, so only rows ≤ steps are tested
+                bad = ~self.bounds.contains(states) | self.workspace.in_collision(
+                    states.reshape(-1, states.shape[2])).reshape(states.shape[:2])
+                invalid[todo[(bad & live).any(axis=1)]] = True
+            pos = states[:, :, list(self.workspace.position_indices)]
+            seg = np.linalg.norm(np.diff(pos, axis=1), axis=2)
+            seg[~live[:, 1:]] = 0.0
             longest = seg.max(axis=1, initial=0.0)
-            ok = (longest < res) | invalid
-            if ok.all():
-                return states, steps, invalid
-            factor = np.ceil(np.where(ok, 1.0, longest / res * 1.05)).astype(int)
-            steps = steps * np.maximum(factor, 1)
-        raise RuntimeError("collision sampling did not reach the resolution (diverging edge)")
+            done = (longest < res) | invalid[todo]
+            finished.append((todo[done], states[done]))
+            if done.all():
+                break
+            grow = todo[~done]
+            steps[grow] = steps[grow] * np.ceil(1.5 * longest[~done] / res).astype(int)
+            todo = grow
+        else:
+            raise RuntimeError("collision sampling did not reach the resolution")
+        out = np.empty((P, int(steps.max(initial=0)) + 1, self.system.n))
+        for idx, states in finished:
+            width = states.shape[1]
+            out[idx, :width] = states
+            out[idx, width:] = states[:, -1:]  # pad with x₁ (rows beyond a connection's steps)
+        return out, steps, invalid
 
     def edges_free(self, conns: Connections) -> NDArray:
         """CollisionFree for each connection of the batch."""

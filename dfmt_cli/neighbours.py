@@ -15,6 +15,7 @@ R⁻ is the transpose of R⁺ (one code path, as the anchors' forward/backward t
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,7 @@ _SLICES = 20
 _SLICE_RATIO = 1.2
 _SUB_CENTRES = 2
 _BITMAP_BYTES = 64_000_000
+_EXACT_CHUNK = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -85,14 +87,21 @@ def _exact(system: System, sources: NDArray, targets: NDArray, src: NDArray, dst
         src, dst = src[keep], dst[keep]
     order = np.lexsort((dst, src))  # canonical order: by source, then target
     src, dst = src[order], dst[order]
-    if connection == "fixed":
-        fmap = FixedTauMap.build(system, tau)
-        cost = fmap.cost(sources[src], targets[dst])
-        taus = np.full(src.size, tau)
-    else:
-        taus, cost = tau_star(system, sources[src], targets[dst], r)
-    keep = cost < r
-    return PairSet(src[keep], dst[keep], cost[keep], taus[keep], evaluated=int(src.size))
+    fmap = FixedTauMap.build(system, tau) if connection == "fixed" else None
+    parts = []
+    for start in range(0, src.size, _EXACT_CHUNK):  # bounded memory for large caches
+        s, d = src[start:start + _EXACT_CHUNK], dst[start:start + _EXACT_CHUNK]
+        if fmap is not None:
+            cost = fmap.cost(sources[s], targets[d])
+            taus = np.full(s.size, tau)
+        else:
+            taus, cost = tau_star(system, sources[s], targets[d], r)
+        keep = cost < r
+        parts.append((s[keep], d[keep], cost[keep], taus[keep]))
+    if not parts:
+        return PairSet.empty()
+    cols = [np.concatenate([p[k] for p in parts]) for k in range(4)]
+    return PairSet(*cols, evaluated=int(src.size))
 
 
 def candidates_fixed(system: System, sources: NDArray, targets: NDArray, r: float,
@@ -161,8 +170,9 @@ def _slices(system: System, r: float) -> list[_Slice]:
     return out
 
 
-def candidates_optimal(system: System, sources: NDArray, targets: NDArray,
-                       r: float) -> tuple[NDArray, NDArray]:
+def candidates_optimal(system: System, sources: NDArray, targets: NDArray, r: float,
+                       progress: Callable[[str], None] | None = None
+                       ) -> tuple[NDArray, NDArray]:
     """A superset of all pairs with c*(x, y) < r: the union over time slices (module doc).
 
     Duplicates across slices are merged with a (block × targets) bitmap, which is far cheaper
@@ -174,6 +184,8 @@ def candidates_optimal(system: System, sources: NDArray, targets: NDArray,
     block = max(1, _BITMAP_BYTES // max(T, 1))
     out_src, out_dst = [], []
     for start in range(0, sources.shape[0], block):
+        if progress is not None:
+            progress(f"neighbour candidates: {start:,} / {sources.shape[0]:,} samples")
         xs = sources[start:start + block]
         z = rows_matmul(xs, system.A.T) + system.c  # x̄'(0) = A x + c
         seen = np.zeros((xs.shape[0], T), dtype=bool)
@@ -191,8 +203,8 @@ def candidates_optimal(system: System, sources: NDArray, targets: NDArray,
 
 
 def near_forward(system: System, sources: NDArray, targets: NDArray, r: float, *,
-                 connection: str = "optimal", tau: float = 0.5,
-                 same_set: bool = False) -> PairSet:
+                 connection: str = "optimal", tau: float = 0.5, same_set: bool = False,
+                 progress: Callable[[str], None] | None = None) -> PairSet:
     """Every (i → j) with c*(sources[i], targets[j]) < r (R⁺ of each source; R⁻ = transpose).
 
     With same_set, sources and targets are the same points and i = j is excluded.
@@ -202,7 +214,9 @@ def near_forward(system: System, sources: NDArray, targets: NDArray, r: float, *
     if connection == "fixed":
         src, dst = candidates_fixed(system, sources, targets, r, tau)
     else:
-        src, dst = candidates_optimal(system, sources, targets, r)
+        src, dst = candidates_optimal(system, sources, targets, r, progress)
+    if progress is not None:
+        progress(f"exact costs of {src.size:,} candidate pairs")
     return _exact(system, sources, targets, src, dst, r, connection, tau, same_set)
 
 

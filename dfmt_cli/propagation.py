@@ -29,6 +29,7 @@ from .system import System
 # Taylor at t with ||A|| t ≤ _THETA: terms shrink at least like (2θ)^p / p!.
 _THETA = 0.25
 _TAYLOR_TERMS = 18  # (0.5)^18 / 18! ≈ 6e-22: below double precision relative to the sum
+_THETA_NILPOTENT = 4.0
 
 
 @dataclass(frozen=True)
@@ -71,7 +72,10 @@ def _taylor_at_zero(system: System, staircase: bool) -> tuple[NDArray, NDArray, 
         G_p[p] = M / fact
         Apc = A @ Apc
         M = A @ M + M @ A.T
-    return Phi_p, k_p, G_p
+    # A nilpotent system's series terminate: keep only the coefficients that are not all zero.
+    used = 1 + max(int(np.flatnonzero(arr.reshape(terms + 1, -1).any(axis=1)).max(initial=0))
+                   for arr in (Phi_p, k_p, G_p))
+    return Phi_p[:used], k_p[:used], G_p[:used]
 
 
 def propagators(system: System, taus: ArrayLike, *, staircase: bool = False) -> Propagators:
@@ -84,13 +88,16 @@ def propagators(system: System, taus: ArrayLike, *, staircase: bool = False) -> 
     if np.any(taus < 0) or not np.all(np.isfinite(taus)):
         raise ValueError("propagation times must be finite and non-negative")
     a = system.A_norm
+    # For nilpotent A the series terminates (exact at any t); doublings then only serve to
+    # keep the polynomial's terms of moderate size.
+    theta = _THETA_NILPOTENT if system.is_nilpotent else _THETA
     if a > 0:
-        s = np.ceil(np.log2(np.maximum(taus * a / _THETA, 1.0))).astype(int)
+        s = np.ceil(np.log2(np.maximum(taus * a / theta, 1.0))).astype(int)
     else:
         s = np.zeros(taus.shape, dtype=int)
     t = taus / np.exp2(s)
     Phi_p, k_p, G_p = _taylor_at_zero(system, staircase)
-    powers = t[:, None] ** np.arange(_TAYLOR_TERMS + 1)[None, :]
+    powers = np.vander(t, Phi_p.shape[0], increasing=True)
     Phi = np.tensordot(powers, Phi_p, axes=(1, 0))
     k = powers @ k_p
     G = np.tensordot(powers, G_p, axes=(1, 0))

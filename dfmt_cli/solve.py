@@ -41,6 +41,7 @@ class Roadmap:
     cost_evaluations: int
     calibration_evaluations: int = 0
     notes: tuple[str, ...] = ()
+    timing: dict[str, float] = field(default_factory=dict)  # seconds spent building it
 
 
 @dataclass(frozen=True)
@@ -118,10 +119,10 @@ def connect_extras(problem: Problem, config: PlannerConfig, samples: NDArray, r:
     return np.concatenate([samples, extra]), concat(parts), start, goal_node
 
 
-def build_roadmap(problem: Problem, config: PlannerConfig, progress: Progress | None = None,
-                  timing: dict[str, float] | None = None) -> Roadmap:
+def build_roadmap(problem: Problem, config: PlannerConfig,
+                  progress: Progress | None = None) -> Roadmap:
     """Samples, threshold and Near graph for a problem without a cache."""
-    timing = {} if timing is None else timing
+    timing: dict[str, float] = {}
     say = progress or (lambda _msg: None)
     t0 = time.perf_counter()
     say("sampling")
@@ -134,14 +135,16 @@ def build_roadmap(problem: Problem, config: PlannerConfig, progress: Progress | 
     t0 = time.perf_counter()
     say(f"neighbours ({threshold.describe()})")
     ss = near_forward(problem.system, samples.states, samples.states, threshold.value,
-                      connection=config.connection, tau=config.tau, same_set=True)
+                      connection=config.connection, tau=config.tau, same_set=True,
+                      progress=progress)
     nodes, extra_pairs, start, goal_node = connect_extras(problem, config, samples.states,
                                                           threshold.value)
     pairs = concat([ss, extra_pairs])
     graph = NeighbourGraph.from_pairs(nodes.shape[0], pairs)
     timing["neighbours"] = time.perf_counter() - t0
     return Roadmap(samples, nodes, start, goal_node, threshold, graph,
-                   cost_evaluations=pairs.evaluated, calibration_evaluations=calib)
+                   cost_evaluations=pairs.evaluated, calibration_evaluations=calib,
+                   timing=timing)
 
 
 def verify(problem: Problem, trajectory: Trajectory, resolution: float) -> Verification:
@@ -162,9 +165,9 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
     """Plan for `problem` with its PlannerConfig (a prebuilt roadmap, e.g. from a cache, is
     used as given)."""
     config = problem.planner
-    timing: dict[str, float] = {}
     if roadmap is None:
-        roadmap = build_roadmap(problem, config, progress, timing)
+        roadmap = build_roadmap(problem, config, progress)
+    timing = dict(roadmap.timing)
     say = progress or (lambda _msg: None)
     nodes = roadmap.nodes
     checker = CollisionChecker(problem.system, problem.bounds, problem.workspace,

@@ -11,6 +11,7 @@ cheap way to sample many edges densely for collision checking.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -58,37 +59,45 @@ def sample_connections(system: System, conns: Connections,
     return x, us.reshape(P, S, system.m)
 
 
-def _hamiltonian(system: System) -> NDArray:
-    """H with (x̃, λ, 1)' = H (x̃, λ, 1): ẋ = Ax + BR⁻¹Bᵀλ + c, λ' = −Aᵀλ."""
-    st = system.staircase
+@lru_cache(maxsize=64)
+def _hamiltonian(system: System) -> tuple[NDArray, int]:
+    """H with z' = H z for z = (x, λ, 1): ẋ = Ax + BR⁻¹Bᵀλ + c, λ' = −Aᵀλ (original
+    coordinates), and the smallest p with H^p = 0 exactly (0 when H is not nilpotent)."""
     n = system.n
     H = np.zeros((2 * n + 1, 2 * n + 1))
-    H[:n, :n] = st.A
-    H[:n, n:2 * n] = st.Q
-    H[:n, 2 * n] = st.c
-    H[n:2 * n, n:2 * n] = -st.A.T
-    return H
+    H[:n, :n] = system.A
+    H[:n, n:2 * n] = system.Q
+    H[:n, 2 * n] = system.c
+    H[n:2 * n, n:2 * n] = -system.A.T
+    H.setflags(write=False)
+    power = np.eye(2 * n + 1)
+    for p in range(1, 2 * n + 3):
+        power = power @ H
+        if not power.any():
+            return H, p
+    return H, 0
 
 
 def initial_costates(system: System, conns: Connections) -> NDArray:
-    """z(0) = (x̃₀, λ(0), 1) per connection, λ(0) = e^{Aᵀτ} d: the start of `rollout`."""
+    """z(0) = (x₀, λ(0), 1) per connection, λ(0) = e^{Aᵀτ} d: the start of `rollout`."""
     P = len(conns)
     prop = propagators(system, conns.tau, staircase=True)
     d = costates(system, conns, prop)
-    lam0 = np.einsum("kji,kj->ki", prop.Phi, d)
-    return np.concatenate([rows_matmul(conns.x0, system.staircase.V), lam0, np.ones((P, 1))],
-                          axis=1)
+    lam0 = rows_matmul(np.einsum("kji,kj->ki", prop.Phi, d), system.staircase.V.T)
+    return np.concatenate([conns.x0, lam0, np.ones((P, 1))], axis=1)
 
 
 def rollout(system: System, conns: Connections, steps: int | NDArray,
             z0: NDArray | None = None) -> NDArray:
     """States at t = jτ/steps_e, j = 0 … S, for each connection e: (P, S + 1, n), S = max steps.
 
-    One exact transition matrix E = e^{HΔ} per connection (Δ = τ/steps_e), and its powers by
-    doubling: z_{m+j} = E^m z_j for all j < m at once, so the states of every connection at every
-    step come from log₂ S batched products. Rows beyond a connection's own steps_e continue the
-    same free-costate motion past x₁ and are to be ignored by the caller. `z0` (from
-    `initial_costates`) can be passed in when the same connections are rolled out again.
+    z(t) = e^{Ht} z(0) for the Hamiltonian system of the connection. When H is nilpotent (A is)
+    the exponential is a finite polynomial: z(t) = Σ_p t^p/p! H^p z(0), exact, evaluated at all
+    steps at once. Otherwise one exact step matrix E = e^{HΔ} per connection (Δ = τ/steps_e)
+    and its powers by doubling: z_{m+j} = E^m z_j for all j < m at once. Rows beyond a
+    connection's own steps_e continue the motion past x₁ and are to be ignored by the caller.
+    `z0` (from `initial_costates`) can be passed in when the same connections are rolled out
+    again.
     """
     P, n = len(conns), system.n
     steps = np.broadcast_to(np.asarray(steps, dtype=int), (P,))
@@ -96,13 +105,27 @@ def rollout(system: System, conns: Connections, steps: int | NDArray,
     if P == 0:
         return np.zeros((0, S + 1, n))
     z = initial_costates(system, conns) if z0 is None else z0
-    E = expm_small(_hamiltonian(system)[None] * (conns.tau / steps)[:, None, None])
+    H, index = _hamiltonian(system)
+    dt = conns.tau / steps
+    if index:
+        terms = [z[:, :n]]
+        v = z
+        fact = 1.0
+        for p in range(1, index):
+            v = v @ H.T
+            fact *= p
+            terms.append(v[:, :n] / fact)
+        t = dt[:, None] * np.arange(S + 1)[None, :]  # (P, S+1)
+        states = terms[-1][:, None, :] * np.ones((1, S + 1, 1))
+        for term in terms[-2::-1]:  # Horner in t
+            states = states * t[:, :, None] + term[:, None, :]
+        return states
+    E = expm_small(H[None] * dt[:, None, None])
     Z = z[:, None, :]  # (P, m, 2n+1): states 0 … m−1
     while Z.shape[1] < S + 1:
         Z = np.concatenate([Z, np.matmul(Z, E.transpose(0, 2, 1))], axis=1)
         E = E @ E
-    states = Z[:, : S + 1, :n]
-    return rows_matmul(states.reshape(-1, n), system.staircase.V.T).reshape(P, S + 1, n)
+    return Z[:, : S + 1, :n].copy()
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,82 @@
+"""What the neighbour cache buys: build cost, file size, and solve time with vs without it.
+
+Both solves run in the same process on the same samples and threshold (the uncached one is the
+cached one's twin: N = the cache's collision-free samples, r = the cache's), so the ratio
+measures only the precomputation. Times are the best of `repeats`; peak memory is the process's
+peak resident set size after each phase (it only grows, so run the build first).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import resource
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .cache import build_cache, roadmap_from_cache
+from .problem import Problem
+from .solve import solve
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process so far, in MB."""
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return rss / 1e6 if sys.platform == "darwin" else rss / 1e3
+
+
+@dataclass(frozen=True)
+class CacheBenchmark:
+    samples: int
+    edges: int
+    build_seconds: float
+    peak_after_build_mb: float
+    file_mb: float
+    uncached_seconds: float = float("nan")
+    cached_seconds: float = float("nan")  # including loading the file, dropping samples
+    cached_load_seconds: float = float("nan")
+    peak_after_solves_mb: float = float("nan")
+    same_cost: bool = True
+
+    @property
+    def ratio(self) -> float:
+        return self.uncached_seconds / self.cached_seconds
+
+    @property
+    def mb_per_1000(self) -> float:
+        return self.file_mb / self.samples * 1000
+
+
+def run(problem: Problem, samples: int, *, repeats: int = 3,
+        solve_too: bool = True) -> CacheBenchmark:
+    cfg = dataclasses.replace(problem.planner, samples=samples)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "cache.npz"
+        t0 = time.perf_counter()
+        report = build_cache(problem, cfg, path)
+        build = CacheBenchmark(samples, report.edges, time.perf_counter() - t0, peak_rss_mb(),
+                               path.stat().st_size / 1e6)
+        if not solve_too:
+            return build
+        cached_times, loads = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            roadmap, _ = roadmap_from_cache(path, problem)
+            cached = solve(problem, roadmap=roadmap)
+            cached_times.append(time.perf_counter() - t0)
+            loads.append(roadmap.timing["cache_load"])
+        twin = problem.with_planner(samples=roadmap.samples.states.shape[0],
+                                    radius=roadmap.threshold.value, seed=cfg.seed,
+                                    sampler=cfg.sampler)
+        uncached_times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            direct = solve(twin)
+            uncached_times.append(time.perf_counter() - t0)
+    return dataclasses.replace(build, uncached_seconds=min(uncached_times),
+                               cached_seconds=min(cached_times),
+                               cached_load_seconds=min(loads),
+                               peak_after_solves_mb=peak_rss_mb(),
+                               same_cost=direct.plan.cost == cached.plan.cost)

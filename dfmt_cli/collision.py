@@ -10,6 +10,7 @@ checker knows geometry and the steering core's trajectories, nothing of planners
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,6 +45,39 @@ class CollisionChecker:
         states = np.atleast_2d(states)
         return self.bounds.contains(states) & ~self.workspace.in_collision(states)
 
+    def _passes(self, conns: Connections, res: float, reject: bool
+                ) -> Iterator[tuple[NDArray, NDArray, NDArray, NDArray]]:
+        """Per refinement pass: (edge indices, their states (k, S+1, n), steps (k,), invalid (k,))
+        for the connections settled in that pass (see sample_edges)."""
+        P = len(conns)
+        steps = np.full(P, _INITIAL_STEPS)
+        z0 = initial_costates(self.system, conns)
+        todo = np.arange(P)
+        pos_idx = list(self.workspace.position_indices)
+        for _ in range(_MAX_REFINEMENTS):
+            sub = Connections(conns.x0[todo], conns.x1[todo], conns.tau[todo], conns.cost[todo])
+            st = steps[todo]
+            states = rollout(self.system, sub, st, z0[todo])
+            live = np.arange(states.shape[1])[None, :] <= st[:, None]
+            invalid = np.zeros(todo.size, dtype=bool)
+            if reject:
+                # rows beyond an edge's own steps continue its motion: only rows ≤ steps count
+                n = states.shape[2]
+                bad = ~self.bounds.contains(states) | self.workspace.in_collision(
+                    states.reshape(-1, n)).reshape(states.shape[:2])
+                invalid = (bad & live).any(axis=1)
+            seg = np.linalg.norm(np.diff(states[:, :, pos_idx], axis=1), axis=2)
+            seg[~live[:, 1:]] = 0.0
+            longest = seg.max(axis=1, initial=0.0)
+            done = (longest < res) | invalid
+            yield todo[done], states[done], st[done], invalid[done]
+            if done.all():
+                return
+            grow = ~done
+            steps[todo[grow]] = st[grow] * np.ceil(1.5 * longest[grow] / res).astype(int)
+            todo = todo[grow]
+        raise RuntimeError("collision sampling did not reach the resolution")
+
     def sample_edges(self, conns: Connections, resolution: float | None = None,
                      reject: bool = False) -> tuple[NDArray, NDArray, NDArray]:
         """States along each connection (P, S+1, n), each one's step count (P,), and whether a
@@ -58,36 +92,13 @@ class CollisionChecker:
         """
         res = self.resolution if resolution is None else resolution
         P = len(conns)
-        steps = np.full(P, _INITIAL_STEPS)
+        blocks = list(self._passes(conns, res, reject))
+        steps = np.zeros(P, dtype=int)
         invalid = np.zeros(P, dtype=bool)
-        z0 = initial_costates(self.system, conns)
-        todo = np.arange(P)
-        finished: list[tuple[NDArray, NDArray]] = []  # (edge indices, their states) per pass
-        for _ in range(_MAX_REFINEMENTS):
-            sub = Connections(conns.x0[todo], conns.x1[todo], conns.tau[todo], conns.cost[todo])
-            states = rollout(self.system, sub, steps[todo], z0[todo])
-            live = np.arange(states.shape[1])[None, :] <= steps[todo, None]
-            if reject:
-                # rows beyond an edge's own steps repeat nothing harmful: they continue the
-                # same motion, so only rows ≤ steps are tested
-                bad = ~self.bounds.contains(states) | self.workspace.in_collision(
-                    states.reshape(-1, states.shape[2])).reshape(states.shape[:2])
-                invalid[todo[(bad & live).any(axis=1)]] = True
-            pos = states[:, :, list(self.workspace.position_indices)]
-            seg = np.linalg.norm(np.diff(pos, axis=1), axis=2)
-            seg[~live[:, 1:]] = 0.0
-            longest = seg.max(axis=1, initial=0.0)
-            done = (longest < res) | invalid[todo]
-            finished.append((todo[done], states[done]))
-            if done.all():
-                break
-            grow = todo[~done]
-            steps[grow] = steps[grow] * np.ceil(1.5 * longest[~done] / res).astype(int)
-            todo = grow
-        else:
-            raise RuntimeError("collision sampling did not reach the resolution")
+        for idx, _, st, inv in blocks:
+            steps[idx], invalid[idx] = st, inv
         out = np.empty((P, int(steps.max(initial=0)) + 1, self.system.n))
-        for idx, states in finished:
+        for idx, states, _, _ in blocks:
             width = states.shape[1]
             out[idx, :width] = states
             out[idx, width:] = states[:, -1:]  # pad with x₁ (rows beyond a connection's steps)
@@ -98,18 +109,19 @@ class CollisionChecker:
         t0 = time.perf_counter()
         P = len(conns)
         free = np.ones(P, dtype=bool)
-        if P:
-            states, steps, invalid = self.sample_edges(conns, reject=True)
-            free &= ~invalid
-            S = states.shape[1] - 1
-            pos = states[:, :, list(self.workspace.position_indices)]
-            e, j = np.nonzero(np.arange(S)[None, :] < steps[:, None])
-            keep = free[e]  # edges already rejected need no segment test
-            e, j = e[keep], j[keep]
-            if e.size and len(self.workspace.obstacle_set):
-                hit = self.workspace.obstacle_set.segments_hit(pos[e, j], pos[e, j + 1])
-                free[np.unique(e[hit])] = False
-            self.stats.segments_checked += int(e.size)
+        obstacles = self.workspace.obstacle_set
+        pos_idx = list(self.workspace.position_indices)
+        for idx, states, steps, invalid in (self._passes(conns, self.resolution, True)
+                                            if P else ()):
+            free[idx[invalid]] = False
+            ok = ~invalid
+            if not ok.any() or not len(obstacles):
+                continue
+            pos = states[ok][:, :, pos_idx]
+            k, j = np.nonzero(np.arange(pos.shape[1] - 1)[None, :] < steps[ok][:, None])
+            hit = obstacles.segments_hit(pos[k, j], pos[k, j + 1])
+            free[idx[ok][np.unique(k[hit])]] = False
+            self.stats.segments_checked += int(k.size)
         self.stats.edges_checked += P
         self.stats.seconds += time.perf_counter() - t0
         return free

@@ -98,9 +98,10 @@ def propagators(system: System, taus: ArrayLike, *, staircase: bool = False) -> 
     t = taus / np.exp2(s)
     Phi_p, k_p, G_p = _taylor_at_zero(system, staircase)
     powers = np.vander(t, Phi_p.shape[0], increasing=True)
-    Phi = np.tensordot(powers, Phi_p, axes=(1, 0))
+    n = Phi_p.shape[1]
+    Phi = (powers @ Phi_p.reshape(-1, n * n)).reshape(-1, n, n)
     k = powers @ k_p
-    G = np.tensordot(powers, G_p, axes=(1, 0))
+    G = (powers @ G_p.reshape(-1, n * n)).reshape(-1, n, n)
     for j in range(int(s.max(initial=0))):
         sel = np.nonzero(s > j)[0]
         P = Phi[sel]

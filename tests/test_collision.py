@@ -69,7 +69,7 @@ def test_touching_an_obstacle_counts_as_collision():
 
 
 def test_counts_are_kept():
-    ch = checker()
+    ch = checker([Box(np.array([0.0, 0.0]), np.array([0.1, 0.1]))])
     conns = steer(DI, np.full((3, 4), 0.5), np.full((3, 4), 0.55) * [1, 1, 0, 0])
     ch.edges_free(conns)
-    assert ch.stats.edges_checked == 3 and ch.stats.segments_checked > 0
+    assert ch.stats.edges_checked == 3 and ch.stats.segments_checked >= 3 * 16

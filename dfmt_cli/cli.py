@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -40,22 +41,23 @@ err_console = Console(stderr=True)
 
 
 def user_errors(func: Callable[..., Any]) -> Callable[..., Any]:
-    """Turn the project's own errors into one readable line on stderr and exit code 2."""
+    """Turn the project's own errors (and file-system refusals) into one readable line on
+    stderr and exit code 2."""
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return func(*args, **kwargs)
         except DfmtError as exc:
-            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-            raise typer.Exit(code=2) from None
+            message = str(exc)
+        except OSError as exc:  # e.g. an output directory that cannot be written
+            where = f"{exc.filename}: " if exc.filename else ""
+            message = f"{where}{exc.strerror or exc}"
+        err_console.print(f"[bold red]error:[/] {escape(message)}", highlight=False,
+                          soft_wrap=True)
+        raise typer.Exit(code=2)
 
     return wrapper
-
-
-def _not_yet(what: str) -> None:
-    err_console.print(f"[yellow]{what} is not yet available in this version.[/]")
-    raise typer.Exit(code=2)
 
 
 def _radius_option(value: str | None) -> float | str | None:

@@ -22,8 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from .batched import rowdot, rows_matmul
-from .propagation import propagators, whitening
+from .batched import rows_matmul
+from .propagation import free_motion_bound, propagators, whitening
 from .steering import FixedTauMap, tau_star
 from .system import System
 
@@ -119,28 +119,6 @@ def time_slices(r: float, count: int = _SLICES, ratio: float = _SLICE_RATIO) -> 
     return np.concatenate([[0.0], inner, [r]])
 
 
-def _drift_reach(system: System, WPhi: NDArray, z: NDArray, h: float) -> NDArray:
-    """Per source: a bound on ‖W_b (x̄(τ) − x̄(m))‖ for |τ − m| ≤ h (see module docstring).
-
-    x̄(m + δ) − x̄(m) = W_b e^{Am} Σ_p δ^{p+1}/(p+1)! A^p (A x + c): bounded term by term, and for
-    a non-nilpotent A the terms beyond the last by the tail of the exponential series.
-    """
-    reach = np.zeros(z.shape[0])
-    term = WPhi.T.copy()  # (W_b e^{Am} A^p)ᵀ
-    terms = system.n if system.is_nilpotent else 12
-    fact = 1.0
-    for p in range(terms + 1):
-        fact *= p + 1
-        v = rows_matmul(z, term)
-        reach += h ** (p + 1) / fact * np.sqrt(rowdot(v, v))
-        term = system.A.T @ term
-    if not system.is_nilpotent:
-        a = system.A_norm * h
-        tail = a ** (terms + 1) * h * math.exp(a) / math.factorial(terms + 2)
-        reach += tail * np.linalg.norm(WPhi, 2) * np.sqrt(rowdot(z, z))
-    return reach
-
-
 @dataclass(frozen=True)
 class _Slice:
     """One time slice [a, b] of (0, r): metric W_b and sub-centres along the free motion."""
@@ -193,7 +171,7 @@ def candidates_optimal(system: System, sources: NDArray, targets: NDArray, r: fl
             base = math.sqrt(r - sl.a)
             for WPhi, Wk in zip(sl.WPhi, sl.Wk, strict=True):
                 centres = rows_matmul(xs, WPhi.T) + Wk
-                radius = base + _drift_reach(system, WPhi, z, sl.half_width)
+                radius = base + free_motion_bound(system, WPhi, z, sl.half_width)
                 i, j = _ball_pairs(centres, radius, tree)
                 seen[i, j] = True
         i, j = np.nonzero(seen)

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_triangular
 
+from .batched import rowdot, rows_matmul
 from .system import System
 
 # Taylor at t with ||A|| t ≤ _THETA: terms shrink at least like (2θ)^p / p!.
@@ -110,6 +111,29 @@ def propagators(system: System, taus: ArrayLike, *, staircase: bool = False) -> 
         Phi[sel] = P @ P
     G = 0.5 * (G + G.transpose(0, 2, 1))
     return Propagators(taus=taus, Phi=Phi, G=G, k=k)
+
+
+def free_motion_bound(system: System, M: NDArray, z: NDArray, h: float) -> NDArray:
+    """Per row of z = A x + c: a bound on ‖M Σ_p δ^{p+1}/(p+1)! A^p z‖ over |δ| ≤ h.
+
+    With M = W e^{Am} this bounds ‖W (x̄(m + δ) − x̄(m))‖, how far the zero-input response
+    (eqn xbar) moves in a W-metric within h of time m: term by term (triangle inequality),
+    and for a non-nilpotent A the terms beyond the last by the tail of the exponential series.
+    """
+    reach = np.zeros(z.shape[0])
+    term = M.T.copy()  # (M A^p)ᵀ
+    terms = system.n if system.is_nilpotent else max(12, system.n)
+    fact = 1.0
+    for p in range(terms + 1):
+        fact *= p + 1
+        v = rows_matmul(z, term)
+        reach += h ** (p + 1) / fact * np.sqrt(rowdot(v, v))
+        term = system.A.T @ term
+    if not system.is_nilpotent:
+        a = system.A_norm * h
+        tail = a ** (terms + 1) * h * math.exp(a) / math.factorial(terms + 2)
+        reach += tail * np.linalg.norm(M, 2) * np.sqrt(rowdot(z, z))
+    return reach
 
 
 def gramian(system: System, taus: ArrayLike) -> NDArray:

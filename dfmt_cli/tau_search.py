@@ -14,13 +14,12 @@ grid point is the grid's smallest τ are searched again on a grid one range lowe
 from __future__ import annotations
 
 import contextlib
-import math
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .batched import back_substitute, forward_substitute, matvec, rowdot, rows_matmul
-from .propagation import TauTable, cached_tau_table
+from .propagation import TauTable, cached_tau_table, free_motion_bound
 from .system import System
 
 _RANGE = 1e-2  # each search table spans [τ_hi · _RANGE, τ_hi]; lower ranges only when needed
@@ -199,9 +198,8 @@ def _refine(table: TauTable, a: int, x0s: NDArray, x1s: NDArray,
 def lower_bound_below(table: TauTable, x0: NDArray, x1: NDArray) -> NDArray:
     """A lower bound of c(τ) over τ ∈ (0, τ₀], τ₀ the table's smallest grid time, per pair.
 
-    For τ ≤ τ₀, G(τ) ≼ G(τ₀), so c(τ) > ‖W₀(x₁ − x̄(τ))‖², and x̄(τ) − x₀ = Σ_p τ^{p+1}/(p+1)!
-    A^p (A x₀ + c), whose W₀-image is bounded term by term (triangle inequality); beyond the
-    series' `terms`, by the tail of e^{‖A‖τ₀}.
+    For τ ≤ τ₀, G(τ) ≼ G(τ₀), so c(τ) > ‖W₀(x₁ − x̄(τ))‖², and ‖W₀(x̄(τ) − x₀)‖ is bounded by
+    `free_motion_bound`.
     """
     system = table.system
     tau0 = table.taus[0]
@@ -209,19 +207,7 @@ def lower_bound_below(table: TauTable, x0: NDArray, x1: NDArray) -> NDArray:
     if np.isnan(W0).any():
         return np.zeros(x0.shape[0])
     z = rows_matmul(x0, system.A.T) + system.c
-    reach = np.zeros(x0.shape[0])
-    term = W0.T.copy()  # (W₀ A^p)ᵀ
-    fact = 1.0
-    terms = max(table.terms, system.n)
-    for p in range(terms + 1):
-        fact *= p + 1
-        v = rows_matmul(z, term)
-        reach += tau0 ** (p + 1) / fact * np.sqrt(rowdot(v, v))
-        term = system.A.T @ term
-    if not system.is_nilpotent:
-        a = system.A_norm * tau0
-        tail = a ** (terms + 1) / math.factorial(terms + 2) * math.exp(a) * tau0
-        reach += tail * np.linalg.norm(W0, 2) * np.sqrt(rowdot(z, z))
+    reach = free_motion_bound(system, W0, z, tau0)  # x̄(τ) − x₀ for 0 ≤ τ ≤ τ₀
     d = rows_matmul(x1 - x0, W0.T)
     gap = np.maximum(np.sqrt(rowdot(d, d)) - reach, 0.0)
     return gap * gap

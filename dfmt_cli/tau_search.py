@@ -24,7 +24,7 @@ from .system import System
 
 _RANGE = 1e-2  # each search table spans [τ_hi · _RANGE, τ_hi]; lower ranges only when needed
 _SMALLEST = 1e-12  # relative to τ_max: below this a pair's τ* is reported as the grid's floor
-_CHUNK_FLOATS = 1_000_000
+_CHUNK_FLOATS = 250_000
 _PAIR_BLOCK = 32_768  # working-set size of one grid-evaluation chunk
 _GOLDEN = 0.3819660112501051
 _MAX_ITER = 100

@@ -37,11 +37,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import __version__
-from .errors import CacheError, DfmtError
+from .errors import CacheError
 from .neighbours import NeighbourGraph, PairSet, concat, near_forward
 from .output import atomic_write
 from .problem import PlannerConfig, Problem
-from .radius import CostThreshold, calibrated_radius, default_k0, theorem_radius
+from .radius import CostThreshold, choose_threshold
 from .sampling import SampleSet, draw_candidates
 from .solve import Progress, Roadmap, connect_extras
 
@@ -98,19 +98,9 @@ def build_cache(problem: Problem, config: PlannerConfig, path: Path, *,
     N = config.samples
     say(f"drawing {N} samples over M")
     states = draw_candidates(problem.bounds, config.sampler, config.seed, N)
-    volume = problem.bounds.volume
     say("choosing the cost threshold")
-    if isinstance(config.radius, int | float) and not isinstance(config.radius, bool):
-        threshold = CostThreshold(float(config.radius), "explicit")
-    elif config.radius == "theorem":
-        threshold = theorem_radius(problem.system, N, config.eta, volume)
-    else:
-        k0 = config.k0 if config.k0 is not None else default_k0(problem.system)
-        threshold = calibrated_radius(problem.system, states, connection=config.connection,
-                                      tau=config.tau, k0=k0, free_volume=volume)
-    if config.connection == "fixed" and threshold.value <= config.tau:
-        raise DfmtError(f"is {threshold.value:.4g}, which does not exceed tau = "
-                        f"{config.tau:g}", field="planner.radius")
+    # obstacle-independent: M_free is all of M here
+    threshold = choose_threshold(problem.system, config, states, problem.bounds.volume)
     say(f"neighbours of {N} samples ({threshold.describe()})")
     pairs = near_forward(problem.system, states, states, threshold.value,
                          connection=config.connection, tau=config.tau, same_set=True,

@@ -104,7 +104,8 @@ def render(result: SolveResult, path: Path) -> None:
               else f"FAILED: {result.plan.reason}")
     fig.suptitle(f"{p.name}: {alg} ({conn}), N = {result.counts['samples']}, "
                  f"{result.roadmap.threshold.describe().split(' (')[0]}, {status}\n"
-                 f"tree: {result.plan.tree_size} nodes (grey: true edge trajectories)",
+                 f"tree: {result.plan.tree_size} nodes (grey: true edge trajectories)"
+                 + ("; 3-D: projections of the paths and obstacles" if len(pos) == 3 else ""),
                  fontsize=10)
     fig.tight_layout()
     atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))

@@ -18,7 +18,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import gammaln
 
+from .errors import DfmtError
 from .neighbours import near_forward
+from .problem import PlannerConfig
 from .propagation import propagators
 from .steering import FixedTauMap
 from .system import System
@@ -35,7 +37,8 @@ class CostThreshold:
     details: dict[str, float] = field(default_factory=dict)
 
     def describe(self) -> str:
-        extra = ", ".join(f"{k}={v:.4g}" for k, v in self.details.items())
+        extra = ", ".join(f"{k}={v:.4g}" for k, v in self.details.items()
+                          if k != "cost_evaluations")
         return f"r = {self.value:.6g} ({self.mode}{': ' + extra if extra else ''})"
 
 
@@ -110,12 +113,14 @@ def calibrated_radius(system: System, points: NDArray, *, connection: str, tau: 
     pick = np.unique(np.linspace(0, N - 1, m).round().astype(int))
     m = pick.size
     rank = min(round(target * m), m * (N - 1) - 1)
+    evaluations = 0
     if connection == "fixed":
         fmap = FixedTauMap.build(system, tau)
         diff = fmap.target(points)[None, :, :] - fmap.source(points[pick])[:, None, :]
         costs = tau + np.einsum("ijk,ijk->ij", diff, diff)
         costs[np.arange(m), pick] = np.inf
         pooled = np.sort(costs.ravel())
+        evaluations = costs.size
     else:
         lo, hi = 1e-9, 1.0
         while _ellipsoid_count(system, hi, N, free_volume) < 2 * target and hi < 1e12:
@@ -129,6 +134,7 @@ def calibrated_radius(system: System, points: NDArray, *, connection: str, tau: 
         r_guess = hi
         for _ in range(20):
             pairs = near_forward(system, points[pick], points, r_guess)
+            evaluations += pairs.evaluated
             own = pairs.dst == pick[pairs.src]
             pooled = np.sort(pairs.cost[~own])
             if pooled.size > rank:
@@ -137,4 +143,23 @@ def calibrated_radius(system: System, points: NDArray, *, connection: str, tau: 
     value = float(pooled[rank])
     gamma = value / (math.log(N) / N) ** (1 / system.D_tilde)
     return CostThreshold(value, "calibrated", {"k0": k0, "target_mean_neighbours": target,
-                                               "gamma": gamma, "calibration_sources": m})
+                                               "gamma": gamma, "calibration_sources": m,
+                                               "cost_evaluations": evaluations})
+
+
+def choose_threshold(system: System, config: PlannerConfig, points: NDArray,
+                     free_volume: float) -> CostThreshold:
+    """The cost threshold the planner settings ask for, on these samples."""
+    if isinstance(config.radius, int | float) and not isinstance(config.radius, bool):
+        th = CostThreshold(float(config.radius), "explicit")
+    elif config.radius == "theorem":
+        th = theorem_radius(system, points.shape[0], config.eta, free_volume)
+    else:
+        k0 = config.k0 if config.k0 is not None else default_k0(system)
+        th = calibrated_radius(system, points, connection=config.connection, tau=config.tau,
+                               k0=k0, free_volume=free_volume)
+    if config.connection == "fixed" and th.value <= config.tau:
+        raise DfmtError(f"is {th.value:.4g} ({th.mode}), which does not exceed tau = "
+                        f"{config.tau:g}: no fixed-τ connection is that cheap",
+                        field="planner.radius")
+    return th

@@ -15,11 +15,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .collision import CollisionChecker
-from .errors import DfmtError
 from .neighbours import NeighbourGraph, PairSet, all_pairs, concat, near_forward
 from .planners import PLANNERS, Plan
 from .problem import PlannerConfig, Problem
-from .radius import CostThreshold, calibrated_radius, default_k0, theorem_radius
+from .radius import CostThreshold, choose_threshold
 from .sampling import SampleSet, sample_free
 from .steering import Connections
 from .trajectory import Trajectory
@@ -68,26 +67,6 @@ class SolveResult:
         return self.plan.solved
 
 
-def choose_threshold(problem: Problem, config: PlannerConfig, samples: SampleSet
-                     ) -> tuple[CostThreshold, int]:
-    """The cost threshold for these samples (and the exact evaluations spent choosing it)."""
-    system = problem.system
-    N = samples.states.shape[0]
-    if isinstance(config.radius, int | float) and not isinstance(config.radius, bool):
-        th = CostThreshold(float(config.radius), "explicit")
-    elif config.radius == "theorem":
-        th = theorem_radius(system, N, config.eta, samples.free_volume)
-    else:
-        k0 = config.k0 if config.k0 is not None else default_k0(system)
-        th = calibrated_radius(system, samples.states, connection=config.connection,
-                               tau=config.tau, k0=k0, free_volume=samples.free_volume)
-    if config.connection == "fixed" and th.value <= config.tau:
-        raise DfmtError(f"is {th.value:.4g} ({th.mode}), which does not exceed tau = "
-                        f"{config.tau:g}: no fixed-τ connection is that cheap",
-                        field="planner.radius")
-    return th, 0
-
-
 def _extras(problem: Problem) -> list[NDArray]:
     """The start, and the goal's centre as a node (Section V adds the goal centre of a ball;
     a box goal's centre is added too, which makes a point goal, lower = upper, possible)."""
@@ -130,7 +109,7 @@ def build_roadmap(problem: Problem, config: PlannerConfig,
     timing["sampling"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     say("choosing the cost threshold")
-    threshold, calib = choose_threshold(problem, config, samples)
+    threshold = choose_threshold(problem.system, config, samples.states, samples.free_volume)
     timing["radius"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     say(f"neighbours ({threshold.describe()})")
@@ -143,7 +122,8 @@ def build_roadmap(problem: Problem, config: PlannerConfig,
     graph = NeighbourGraph.from_pairs(nodes.shape[0], pairs)
     timing["neighbours"] = time.perf_counter() - t0
     return Roadmap(samples, nodes, start, goal_node, threshold, graph,
-                   cost_evaluations=pairs.evaluated, calibration_evaluations=calib,
+                   cost_evaluations=pairs.evaluated,
+                   calibration_evaluations=int(threshold.details.get("cost_evaluations", 0)),
                    timing=timing)
 
 

@@ -12,6 +12,8 @@ goes through `rows_matmul`; tests/test_batched.py guards the property.
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -76,3 +78,32 @@ def expm_small(M: NDArray) -> NDArray:
     for _ in range(s):
         E = np.matmul(E, E)
     return E
+
+
+def equilibrated_cholesky(G: NDArray) -> tuple[NDArray, NDArray]:
+    """(s, L) with G = S L Lᵀ S for stacked SPD G (P, n, n), S = diag(s), s = √diag(G).
+
+    The diagonal scaling removes the conditioning of G(τ) that is only a matter of scale
+    (Lemma III.1) before the factorisation. L is NaN for matrices that are not positive
+    definite in floating point, so callers see NaN costs rather than an exception.
+    """
+    s = np.sqrt(np.einsum("pii->pi", G))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        Gt = G / (s[:, :, None] * s[:, None, :])
+    try:
+        L = np.linalg.cholesky(Gt)
+    except np.linalg.LinAlgError:
+        L = np.full_like(Gt, np.nan)
+        for i, Gi in enumerate(Gt):
+            with contextlib.suppress(np.linalg.LinAlgError):  # stays NaN
+                L[i] = np.linalg.cholesky(Gi)
+    return s, L
+
+
+def spd_solve(G: NDArray, b: NDArray) -> NDArray:
+    """G⁻¹b for stacked SPD G (P, n, n) and b (P, n), equilibrated by the diagonal as in
+    `equilibrated_cholesky` (one LAPACK solve per matrix: fastest for the small batches of
+    the collision checker)."""
+    s = np.sqrt(np.einsum("pii->pi", G))
+    y = np.linalg.solve(G / (s[:, :, None] * s[:, None, :]), (b / s)[:, :, None])[:, :, 0]
+    return y / s

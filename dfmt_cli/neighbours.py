@@ -246,6 +246,3 @@ class NeighbourGraph:
 
     def backward(self, j: int) -> slice:
         return slice(int(self.bwd_indptr[j]), int(self.bwd_indptr[j + 1]))
-
-    def out_degree(self) -> NDArray:
-        return np.diff(self.indptr)

@@ -39,10 +39,10 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
         raise
 
 
-def refuse_overwrite(paths: list[Path], force: bool, what: str = "--force") -> None:
+def refuse_overwrite(paths: list[Path], force: bool) -> None:
     existing = [p for p in paths if p.exists()]
     if existing and not force:
-        raise DfmtError(f"{', '.join(str(p) for p in existing)} already exist(s); pass {what} "
+        raise DfmtError(f"{', '.join(str(p) for p in existing)} already exist(s); pass --force "
                         "to overwrite or --out to write elsewhere")
 
 

@@ -22,9 +22,8 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import solve_triangular
 
-from .batched import rowdot, rows_matmul
+from .batched import equilibrated_cholesky, forward_substitute, rowdot, rows_matmul
 from .system import System
 
 # Taylor at t with ||A|| t ≤ _THETA: terms shrink at least like (2θ)^p / p!.
@@ -155,22 +154,17 @@ def zero_input_response(system: System, x0: ArrayLike, taus: ArrayLike) -> NDArr
 def whitening(G: NDArray) -> NDArray:
     """W with W G Wᵀ = I, so ‖e‖²_{G⁻¹} = ‖W e‖² (the L⁻¹ of Lemma III.2), for (K, n, n) or (n, n).
 
-    A G that is not positive definite in floating point gives NaN rows. G is first equilibrated
-    by its diagonal: its conditioning at small τ is mostly a matter of
-    scale (Lemma III.1), which the diagonal removes exactly before the Cholesky factorisation.
+    Uses `equilibrated_cholesky`; a G that is not positive definite in floating point gives
+    NaN rows.
     """
     G = np.asarray(G, dtype=float)
     if G.ndim == 2:
         return whitening(G[None])[0]
-    W = np.full_like(G, np.nan)
-    for i, Gi in enumerate(G):
-        s = np.sqrt(np.diag(Gi))
-        try:
-            L = np.linalg.cholesky(Gi / np.outer(s, s))
-        except np.linalg.LinAlgError:
-            continue  # not positive definite in floating point: callers see NaN (cost +inf)
-        W[i] = solve_triangular(L, np.diag(1.0 / s), lower=True)
-    return W
+    s, L = equilibrated_cholesky(G)
+    inv_s = np.zeros_like(G)
+    idx = np.arange(G.shape[1])
+    inv_s[:, idx, idx] = 1.0 / s
+    return forward_substitute(L, inv_s)  # W = L⁻¹ S⁻¹
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import gammaln
 
+from .batched import equilibrated_cholesky
 from .errors import DfmtError
 from .neighbours import near_forward
 from .problem import PlannerConfig
@@ -67,9 +68,7 @@ def unit_ball_volume(n: int) -> float:
 
 def log_det_gramian(system: System, taus: NDArray) -> NDArray:
     """log det G(τ), accurate at small τ (staircase coordinates, equilibrated Cholesky)."""
-    G = propagators(system, taus, staircase=True).G
-    s = np.sqrt(np.einsum("kii->ki", G))
-    L = np.linalg.cholesky(G / (s[:, :, None] * s[:, None, :]))
+    s, L = equilibrated_cholesky(propagators(system, taus, staircase=True).G)
     return 2.0 * np.log(np.einsum("kii->ki", L)).sum(axis=1) + 2.0 * np.log(s).sum(axis=1)
 
 

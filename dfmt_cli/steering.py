@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import double_integrator, tau_search
-from .batched import forward_substitute, rowdot, rows_matmul
+from .batched import equilibrated_cholesky, forward_substitute, rowdot, rows_matmul
 from .propagation import propagators, whitening
 from .system import System
 
@@ -77,10 +77,7 @@ def fixed_time_cost(system: System, x0: ArrayLike, x1: ArrayLike,
     V = system.staircase.V
     x0s, x1s = rows_matmul(x0, V), rows_matmul(x1, V)
     e = x1s - np.einsum("pij,pj->pi", prop.Phi[inverse], x0s) - prop.k[inverse]
-    G = prop.G[inverse]
-    s = np.sqrt(np.einsum("pii->pi", G))
-    with np.errstate(invalid="ignore"):
-        L = np.linalg.cholesky(G / (s[:, :, None] * s[:, None, :]))
+    s, L = equilibrated_cholesky(prop.G[inverse])
     w = forward_substitute(L, e / s)
     return taus + rowdot(w, w)
 

@@ -13,12 +13,17 @@ grid point is the grid's smallest τ are searched again on a grid one range lowe
 
 from __future__ import annotations
 
-import contextlib
-
 import numpy as np
 from numpy.typing import NDArray
 
-from .batched import back_substitute, forward_substitute, matvec, rowdot, rows_matmul
+from .batched import (
+    back_substitute,
+    equilibrated_cholesky,
+    forward_substitute,
+    matvec,
+    rowdot,
+    rows_matmul,
+)
 from .propagation import TauTable, cached_tau_table, free_motion_bound
 from .system import System
 
@@ -81,13 +86,7 @@ class _Anchor:
         xbar, dxbar = xb[:, 0], xb[:, 1]
         e = self.x1[idx] - xbar
         w = self.w[idx]
-        # G = S L Lᵀ S with S = diag(√G_ii): equilibrate, then Cholesky.
-        s = np.sqrt(np.einsum("gii->gi", G))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            try:
-                L = np.linalg.cholesky(G / (s[:, :, None] * s[:, None, :]))
-            except np.linalg.LinAlgError:
-                L = _cholesky_or_nan(G / (s[:, :, None] * s[:, None, :]))
+        s, L = equilibrated_cholesky(G)  # G = S L Lᵀ S
         e_hat = forward_substitute(L, e / s)  # ‖ê‖² = eᵀG⁻¹e
         d = back_substitute(L, e_hat) / s  # G⁻¹e
         Qd = rows_matmul(d, self.Q.T)
@@ -98,15 +97,6 @@ class _Anchor:
         hat = forward_substitute(L, np.stack([r / s, (w + Qd) / s], axis=2))
         ddcost = -2.0 * rowdot(hat[:, :, 0], hat[:, :, 1])
         return cost, dcost, ddcost
-
-
-def _cholesky_or_nan(G: NDArray) -> NDArray:
-    """Batched Cholesky factor, NaN for matrices that are not positive definite in floats."""
-    L = np.full_like(G, np.nan)
-    for i, Gi in enumerate(G):
-        with contextlib.suppress(np.linalg.LinAlgError):
-            L[i] = np.linalg.cholesky(Gi)
-    return L
 
 
 def _parabola_vertex(t: tuple[float, float, float], c: NDArray) -> NDArray:

@@ -16,17 +16,10 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .batched import expm_small, matvec, rows_matmul
+from .batched import expm_small, matvec, rows_matmul, spd_solve
 from .propagation import Propagators, propagators
 from .steering import Connections, steer
 from .system import System
-
-
-def _solve_spd(G: NDArray, e: NDArray) -> NDArray:
-    """G⁻¹e for stacked SPD G (P, n, n), equilibrated by the diagonal first."""
-    s = np.sqrt(np.einsum("pii->pi", G))
-    y = np.linalg.solve(G / (s[:, :, None] * s[:, None, :]), (e / s)[:, :, None])[:, :, 0]
-    return y / s
 
 
 def costates(system: System, conns: Connections,
@@ -37,7 +30,7 @@ def costates(system: System, conns: Connections,
         prop = propagators(system, conns.tau, staircase=True)
     x0s, x1s = rows_matmul(conns.x0, V), rows_matmul(conns.x1, V)
     e = x1s - matvec(prop.Phi, x0s) - prop.k
-    return _solve_spd(prop.G, e)
+    return spd_solve(prop.G, e)
 
 
 def sample_connections(system: System, conns: Connections,

@@ -57,26 +57,33 @@ def back_substitute(L: NDArray, b: NDArray) -> NDArray:
     return y
 
 
-def expm_small(M: NDArray) -> NDArray:
-    """e^{M} for a stack of small-norm matrices (P, k, k): Taylor series plus squaring.
+def stacked_matmul(X: NDArray, Y: NDArray) -> NDArray:
+    """X[i] @ Y[i] for stacks (P, a, k) and (P, k, b), each product in its own fixed order."""
+    return np.einsum("pak,pkb->pab", X, Y)
 
-    scipy.linalg.expm loops over a stack in Python; here the whole stack moves at once. Used for
-    the step matrices of collision rollouts, where ‖M‖ is a fraction of a step's dynamics.
+
+_EXPM_TERMS = 14  # ‖X‖ ≤ 1/4 after scaling: 4^-14 / 14! ≈ 4·10⁻²⁰, below rounding
+
+
+def expm_small(M: NDArray) -> NDArray:
+    """e^{M} for a stack of matrices (P, k, k): Taylor series plus squaring, batched.
+
+    scipy.linalg.expm loops over a stack in Python; here the whole stack moves at once. Each
+    matrix is scaled by its own power of two and gets the same number of terms, so its result
+    does not depend on the rest of the stack (collision rollouts must give the same states
+    whether an edge is checked alone, among others, or profiled for a cache).
     """
-    norm = float(np.abs(M).sum(axis=1).max(initial=0.0))  # largest ‖M‖₁ of the stack
-    s = int(np.ceil(np.log2(max(norm / 0.25, 1.0))))
-    X = M / 2.0**s
-    x = norm / 2.0**s
-    terms, term = 1, x
-    while term > 1e-18 and terms < 30:  # ‖X‖^t / t! below rounding
-        terms += 1
-        term *= x / terms
+    norm = np.abs(M).sum(axis=1).max(axis=1, initial=0.0)  # ‖M_i‖₁
+    s = np.ceil(np.log2(np.maximum(norm / 0.25, 1.0))).astype(int)
+    X = M / (2.0 ** s)[:, None, None]
     k = M.shape[1]
-    E = np.broadcast_to(np.eye(k), M.shape).copy()
-    for p in range(terms, 0, -1):  # Horner: I + X/1 (I + X/2 (I + …))
-        E = np.eye(k) + np.matmul(X, E) / p
-    for _ in range(s):
-        E = np.matmul(E, E)
+    eye = np.eye(k)
+    E = np.broadcast_to(eye, M.shape).copy()
+    for p in range(_EXPM_TERMS, 0, -1):  # Horner: I + X/1 (I + X/2 (I + …))
+        E = eye + stacked_matmul(X, E) / p
+    for it in range(int(s.max(initial=0))):
+        square = s > it
+        E[square] = stacked_matmul(E[square], E[square])
     return E
 
 

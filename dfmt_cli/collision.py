@@ -3,8 +3,14 @@
 The connection is sampled densely enough that the position moves less than `resolution`
 between consecutive samples (measured on the samples themselves, refining until it holds), every
 sample must lie inside the state bounds in all n coordinates (velocity limits included), and
-every polyline segment between consecutive positions must miss every (closed) obstacle. The
-checker knows geometry and the steering core's trajectories, nothing of planners.
+every polyline segment between consecutive positions must miss every (closed) obstacle. A
+sample of a coarser pass found inside M's complement or an obstacle settles the edge at once:
+that point is on the true trajectory. The checker knows geometry and the steering core's
+trajectories, nothing of planners.
+
+A connection's samples are a function of the connection alone (rollouts give the same bits
+whatever batch they run in), so a verdict never depends on which other edges share the call:
+planners may batch and speculate freely.
 """
 
 from __future__ import annotations
@@ -48,61 +54,67 @@ class CollisionChecker:
     def _passes(self, conns: Connections, res: float, reject: bool
                 ) -> Iterator[tuple[NDArray, NDArray, NDArray, NDArray]]:
         """Per refinement pass: (edge indices, their states (k, S+1, n), steps (k,), invalid (k,))
-        for the connections settled in that pass (see sample_edges)."""
+        for the connections settled in that pass.
+
+        Steps are refined per connection until consecutive positions are closer than `res`:
+        from 16 steps, multiplied by ⌈1.1 · longest segment / res⌉ (a margin for chords
+        under-estimating the arc; the few that still fall short get another pass). With
+        `reject`, a connection with a sample outside M, or (if it needs a finer pass) inside an
+        obstacle, is settled as invalid at once, so most colliding edges never need the fine
+        pass. For a connection settled by resolution, obstacles are left to the caller's closed
+        segments, which contain every sample.
+        """
         P = len(conns)
         steps = np.full(P, _INITIAL_STEPS)
-        z0 = initial_costates(self.system, conns)
+        lam0 = initial_costates(self.system, conns)
         todo = np.arange(P)
-        pos_idx = list(self.workspace.position_indices)
+        pos = self.workspace.position_key
+        n = self.system.n
+        sub = conns
         for _ in range(_MAX_REFINEMENTS):
-            sub = Connections(conns.x0[todo], conns.x1[todo], conns.tau[todo], conns.cost[todo])
             st = steps[todo]
-            states = rollout(self.system, sub, st, z0[todo])
-            live = np.arange(states.shape[1])[None, :] <= st[:, None]
-            invalid = np.zeros(todo.size, dtype=bool)
-            if reject:
-                # rows beyond an edge's own steps continue its motion: only rows ≤ steps count
-                n = states.shape[2]
-                bad = ~self.bounds.contains(states) | self.workspace.in_collision(
-                    states.reshape(-1, n)).reshape(states.shape[:2])
-                invalid = (bad & live).any(axis=1)
-            seg = np.linalg.norm(np.diff(states[:, :, pos_idx], axis=1), axis=2)
-            seg[~live[:, 1:]] = 0.0
-            longest = seg.max(axis=1, initial=0.0)
+            states = rollout(self.system, sub, st, lam0)  # rows beyond steps hold x(τ)
+            invalid = ~self.bounds.contains(states).all(axis=1) if reject else (
+                np.zeros(todo.size, dtype=bool))
+            longest = np.zeros(todo.size)
+            valid = np.flatnonzero(~invalid)  # an invalid edge is settled whatever its sampling
+            if valid.size:
+                seg = np.linalg.norm(np.diff(states[valid][:, :, pos], axis=1), axis=2)
+                longest[valid] = seg.max(axis=1)
+            if reject and len(self.workspace.obstacle_set):
+                # Points in obstacles, only for edges that need a finer pass: a settled edge's
+                # closed segments (edges_free) contain its points.
+                probe = np.flatnonzero(~invalid & (longest >= res))
+                if probe.size:
+                    invalid[probe] = self.workspace.in_collision(
+                        states[probe].reshape(-1, n)).reshape(probe.size, -1).any(axis=1)
             done = (longest < res) | invalid
             yield todo[done], states[done], st[done], invalid[done]
             if done.all():
                 return
             grow = ~done
-            steps[todo[grow]] = st[grow] * np.ceil(1.5 * longest[grow] / res).astype(int)
+            steps[todo[grow]] = st[grow] * np.ceil(1.1 * longest[grow] / res).astype(int)
             todo = todo[grow]
+            sub = Connections(conns.x0[todo], conns.x1[todo], conns.tau[todo], conns.cost[todo])
+            lam0 = lam0[grow]
         raise RuntimeError("collision sampling did not reach the resolution")
 
-    def sample_edges(self, conns: Connections, resolution: float | None = None,
-                     reject: bool = False) -> tuple[NDArray, NDArray, NDArray]:
-        """States along each connection (P, S+1, n), each one's step count (P,), and whether a
-        sample already showed it invalid (P,).
-
-        Steps are refined per connection until consecutive positions are closer than the
-        resolution: from 16 steps, multiplied by 1.5 ⌈longest segment / resolution⌉ (chords
-        under-estimate the arc) until it holds; only connections still short of it are rolled
-        out again. With `reject`, a connection one of whose samples lies outside M or inside an
-        obstacle is settled at once: that point is on the true trajectory, so the edge is in
-        collision whatever the resolution, and most rejected edges never need the fine pass.
-        """
+    def sample_edges(self, conns: Connections, resolution: float | None = None
+                     ) -> tuple[NDArray, NDArray]:
+        """States along each connection at the collision sampling (P, S+1, n) and each one's
+        step count (P,); rows beyond a connection's steps hold its final state x(τ)."""
         res = self.resolution if resolution is None else resolution
         P = len(conns)
-        blocks = list(self._passes(conns, res, reject))
+        blocks = list(self._passes(conns, res, reject=False))
         steps = np.zeros(P, dtype=int)
-        invalid = np.zeros(P, dtype=bool)
-        for idx, _, st, inv in blocks:
-            steps[idx], invalid[idx] = st, inv
+        for idx, _, st, _ in blocks:
+            steps[idx] = st
         out = np.empty((P, int(steps.max(initial=0)) + 1, self.system.n))
         for idx, states, _, _ in blocks:
             width = states.shape[1]
             out[idx, :width] = states
-            out[idx, width:] = states[:, -1:]  # pad with x₁ (rows beyond a connection's steps)
-        return out, steps, invalid
+            out[idx, width:] = states[:, -1:]
+        return out, steps
 
     def edges_free(self, conns: Connections) -> NDArray:
         """CollisionFree for each connection of the batch."""
@@ -110,18 +122,19 @@ class CollisionChecker:
         P = len(conns)
         free = np.ones(P, dtype=bool)
         obstacles = self.workspace.obstacle_set
-        pos_idx = list(self.workspace.position_indices)
+        key, d = self.workspace.position_key, self.workspace.dim
         for idx, states, steps, invalid in (self._passes(conns, self.resolution, True)
                                             if P else ()):
             free[idx[invalid]] = False
             ok = ~invalid
             if not ok.any() or not len(obstacles):
                 continue
-            pos = states[ok][:, :, pos_idx]
-            k, j = np.nonzero(np.arange(pos.shape[1] - 1)[None, :] < steps[ok][:, None])
-            hit = obstacles.segments_hit(pos[k, j], pos[k, j + 1])
-            free[idx[ok][np.unique(k[hit])]] = False
-            self.stats.segments_checked += int(k.size)
+            ok = np.flatnonzero(ok)
+            pos = states[ok][:, :, key]  # rows beyond steps hold x(τ): empty segments
+            p0, p1 = pos[:, :-1].reshape(-1, d), pos[:, 1:].reshape(-1, d)
+            hit = obstacles.segments_hit(p0, p1).reshape(pos.shape[0], -1).any(axis=1)
+            free[idx[ok][hit]] = False
+            self.stats.segments_checked += int(steps[ok].sum())
         self.stats.edges_checked += P
         self.stats.seconds += time.perf_counter() - t0
         return free

@@ -108,9 +108,7 @@ class ObstacleSet:
         if points.shape[0] == 0:
             return hit
         if self.box_lo.shape[0]:
-            p = points[:, None, :]
-            inside = (p >= self.box_lo[None]) & (p <= self.box_hi[None])
-            hit |= inside.all(axis=2).any(axis=1)
+            hit |= _in_boxes(points, points, self.box_lo, self.box_hi).any(axis=1)
         if self.ball_r.size:
             d2 = ((points[:, None, :] - self.ball_c[None]) ** 2).sum(axis=2)
             hit |= (d2 <= self.ball_r[None] ** 2).any(axis=1)
@@ -137,15 +135,22 @@ class ObstacleSet:
         return hit
 
 
+def _in_boxes(upper: NDArray, lower: NDArray, lo: NDArray, hi: NDArray) -> NDArray:
+    """(K, B): the box [lower_k, upper_k] meets the closed box [lo_b, hi_b] (a point when
+    lower = upper), coordinate by coordinate (faster than all() over a short axis)."""
+    meet = (upper[:, :1] >= lo[:, 0]) & (lower[:, :1] <= hi[:, 0])
+    for i in range(1, lo.shape[1]):
+        meet &= (upper[:, i:i + 1] >= lo[:, i]) & (lower[:, i:i + 1] <= hi[:, i])
+    return meet
+
+
 def _segments_hit_boxes(p0: NDArray, d: NDArray, lo: NDArray, hi: NDArray) -> NDArray:
     """Slab test: the segment p0 + t d, t ∈ [0, 1], meets the closed box [lo, hi].
 
     Only (segment, box) pairs whose bounding boxes overlap reach the slab test.
     """
     p1 = p0 + d
-    overlap = np.all((np.minimum(p0, p1)[:, None, :] <= hi[None]) &
-                     (np.maximum(p0, p1)[:, None, :] >= lo[None]), axis=2)
-    seg, box = np.nonzero(overlap)
+    seg, box = np.nonzero(_in_boxes(np.maximum(p0, p1), np.minimum(p0, p1), lo, hi))
     hit = np.zeros(p0.shape[0], dtype=bool)
     if seg.size:
         hit[seg[_slab(p0[seg], d[seg], lo[box], hi[box])]] = True

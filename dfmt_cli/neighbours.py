@@ -208,34 +208,50 @@ def all_pairs(system: System, sources: NDArray, targets: NDArray, r: float, *,
     return _exact(system, sources, targets, src, dst, r, connection, tau, same_set)
 
 
+def _stable_node_argsort(nodes: NDArray, num_nodes: int) -> NDArray:
+    """np.argsort(nodes, kind="stable") for indices below num_nodes, as radix passes over
+    16-bit digits (numpy radix-sorts 16-bit keys: about 8× faster than sorting int64)."""
+    if num_nodes <= 1 << 16:
+        return np.argsort(nodes.astype(np.uint16), kind="stable")
+    order = np.argsort((nodes & 0xFFFF).astype(np.uint16), kind="stable")
+    high = nodes[order] >> 16
+    if num_nodes <= 1 << 32:
+        return order[np.argsort(high.astype(np.uint16), kind="stable")]
+    return order[np.argsort(high, kind="stable")]
+
+
 @dataclass(frozen=True)
 class NeighbourGraph:
     """Directed edges with c* < r over nodes 0 … num_nodes−1: forward CSR and backward CSR.
 
-    forward(i) lists Near⁺(i) = R⁺[x_i, r] ∩ V with costs and times, sorted by target;
-    backward(j) lists Near⁻(j) = R⁻[x_j, r] ∩ V, sorted by source (the transpose).
+    Edge e (its id) is position e of the forward arrays: src[e] → indices[e], sorted by source
+    then target, so forward(i) lists Near⁺(i) = R⁺[x_i, r] ∩ V with costs and times.
+    backward(j) lists Near⁻(j) = R⁻[x_j, r] ∩ V sorted by source (the transpose); bwd_edge maps
+    a backward position to its edge id.
     """
 
     num_nodes: int
     indptr: NDArray
+    src: NDArray
     indices: NDArray
     cost: NDArray
     tau: NDArray
     bwd_indptr: NDArray
     bwd_indices: NDArray
     bwd_cost: NDArray
-    bwd_tau: NDArray
+    bwd_edge: NDArray
 
     @classmethod
     def from_pairs(cls, num_nodes: int, pairs: PairSet) -> NeighbourGraph:
-        order = np.lexsort((pairs.dst, pairs.src))
+        # one int64 key per edge; a stable sort is fast on the (mostly) presorted cached pairs
+        order = np.argsort(pairs.src * num_nodes + pairs.dst, kind="stable")
         src, dst = pairs.src[order], pairs.dst[order]
         indptr = np.searchsorted(src, np.arange(num_nodes + 1))
-        border = np.lexsort((src, dst))
+        border = _stable_node_argsort(dst, num_nodes)  # by target, then source (src is sorted)
         bwd_indptr = np.searchsorted(dst[border], np.arange(num_nodes + 1))
         cost, tau = pairs.cost[order], pairs.tau[order]
-        return cls(num_nodes, indptr, dst, cost, tau, bwd_indptr, src[border], cost[border],
-                   tau[border])
+        return cls(num_nodes, indptr, src, dst, cost, tau, bwd_indptr, src[border],
+                   cost[border], border)
 
     @property
     def num_edges(self) -> int:

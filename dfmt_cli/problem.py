@@ -23,7 +23,10 @@ class StateBounds:
     upper: NDArray
 
     def contains(self, states: NDArray) -> NDArray:
-        return np.all((states >= self.lower) & (states <= self.upper), axis=-1)
+        inside = (states[..., 0] >= self.lower[0]) & (states[..., 0] <= self.upper[0])
+        for i in range(1, self.lower.size):  # per coordinate: faster than all() over a short axis
+            inside &= (states[..., i] >= self.lower[i]) & (states[..., i] <= self.upper[i])
+        return inside
 
     @property
     def volume(self) -> float:
@@ -48,8 +51,16 @@ class Workspace:
     def dim(self) -> int:
         return len(self.position_indices)
 
+    @property
+    def position_key(self) -> slice | list[int]:
+        """Index of the position coordinates: a slice (a view, no copy) when contiguous."""
+        idx = self.position_indices
+        if idx == tuple(range(idx[0], idx[0] + len(idx))):
+            return slice(idx[0], idx[0] + len(idx))
+        return list(idx)
+
     def positions(self, states: NDArray) -> NDArray:
-        return states[..., list(self.position_indices)]
+        return states[..., self.position_key]
 
     def in_collision(self, states: NDArray) -> NDArray:
         """Whether each state's position lies in (or touches) an obstacle."""

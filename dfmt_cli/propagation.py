@@ -23,7 +23,14 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .batched import equilibrated_cholesky, forward_substitute, rowdot, rows_matmul
+from .batched import (
+    equilibrated_cholesky,
+    forward_substitute,
+    matvec,
+    rowdot,
+    rows_matmul,
+    stacked_matmul,
+)
 from .system import System
 
 # Taylor at t with ||A|| t ≤ _THETA: terms shrink at least like (2θ)^p / p!.
@@ -85,7 +92,7 @@ def propagators(system: System, taus: ArrayLike, *, staircase: bool = False) -> 
     keeps full relative precision at any small τ; use that for anything that inverts G.
     """
     taus = np.atleast_1d(np.asarray(taus, dtype=float))
-    if np.any(taus < 0) or not np.all(np.isfinite(taus)):
+    if taus.size and not (taus.min() >= 0 and taus.max() < np.inf):  # NaN fails both
         raise ValueError("propagation times must be finite and non-negative")
     a = system.A_norm
     # For nilpotent A the series terminates (exact at any t); doublings then only serve to
@@ -99,15 +106,17 @@ def propagators(system: System, taus: ArrayLike, *, staircase: bool = False) -> 
     Phi_p, k_p, G_p = _taylor_at_zero(system, staircase)
     powers = np.vander(t, Phi_p.shape[0], increasing=True)
     n = Phi_p.shape[1]
-    Phi = (powers @ Phi_p.reshape(-1, n * n)).reshape(-1, n, n)
-    k = powers @ k_p
-    G = (powers @ G_p.reshape(-1, n * n)).reshape(-1, n, n)
+    # row-wise products throughout: a τ's propagators must not depend on the rest of the batch
+    Phi = rows_matmul(powers, Phi_p.reshape(-1, n * n)).reshape(-1, n, n)
+    k = rows_matmul(powers, k_p)
+    G = rows_matmul(powers, G_p.reshape(-1, n * n)).reshape(-1, n, n)
     for j in range(int(s.max(initial=0))):
         sel = np.nonzero(s > j)[0]
         P = Phi[sel]
-        G[sel] = G[sel] + P @ G[sel] @ P.transpose(0, 2, 1)  # G(2t) = G(t) + Φ G(t) Φᵀ
-        k[sel] = k[sel] + np.einsum("kij,kj->ki", P, k[sel])  # k(2t) = k(t) + Φ k(t)
-        Phi[sel] = P @ P
+        # G(2t) = G(t) + Φ G(t) Φᵀ
+        G[sel] = G[sel] + stacked_matmul(stacked_matmul(P, G[sel]), P.transpose(0, 2, 1))
+        k[sel] = k[sel] + matvec(P, k[sel])  # k(2t) = k(t) + Φ k(t)
+        Phi[sel] = stacked_matmul(P, P)
     G = 0.5 * (G + G.transpose(0, 2, 1))
     return Propagators(taus=taus, Phi=Phi, G=G, k=k)
 

@@ -132,7 +132,7 @@ def verify(problem: Problem, trajectory: Trajectory, resolution: float) -> Verif
     checker = CollisionChecker(problem.system, problem.bounds, problem.workspace, resolution)
     conns = trajectory.connections()
     ok = bool(checker.edges_free(conns).all()) if len(conns) else True
-    states, steps, _ = checker.sample_edges(conns) if len(conns) else (None, None, None)
+    states, steps = checker.sample_edges(conns) if len(conns) else (None, None)
     err = 0.0
     if states is not None:
         ends = states[np.arange(len(conns)), steps]
@@ -153,14 +153,18 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
     checker = CollisionChecker(problem.system, problem.bounds, problem.workspace,
                                problem.collision_resolution)
 
-    def check(src: NDArray, dst: NDArray, tau: NDArray, cost: NDArray) -> NDArray:
-        return checker.edges_free(Connections(nodes[src], nodes[dst], tau, cost))
+    graph = roadmap.graph
+
+    def check(edges: NDArray) -> NDArray:
+        conns = Connections(nodes[graph.src[edges]], nodes[graph.indices[edges]],
+                            graph.tau[edges], graph.cost[edges])
+        return checker.edges_free(conns)
 
     goal = problem.goal.contains(nodes)
     say(f"searching ({'DFMT*' if config.algorithm == 'dfmt' else 'DPRM*'}, "
         f"{roadmap.graph.num_edges:,} edges)")
     t0 = time.perf_counter()
-    plan = PLANNERS[config.algorithm](roadmap.graph, roadmap.start, goal, check)
+    plan = PLANNERS[config.algorithm](graph, roadmap.start, goal, check)
     elapsed = time.perf_counter() - t0
     timing["collision_checks"] = checker.stats.seconds
     timing["search"] = elapsed - checker.stats.seconds
@@ -179,6 +183,7 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
         "calibration_cost_evaluations": int(roadmap.calibration_evaluations),
         "collision_checks": int(plan.collision_checks),
         "collision_segments": int(checker.stats.segments_checked),
+        "collision_edges_checked": int(checker.stats.edges_checked),
         "nodes_expanded": int(plan.expanded),
         "tree_size": int(plan.tree_size),
     }

@@ -16,7 +16,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .batched import expm_small, matvec, rows_matmul, spd_solve
+from .batched import expm_small, matvec, rows_matmul, spd_solve, stacked_matmul
 from .propagation import Propagators, propagators
 from .steering import Connections, steer
 from .system import System
@@ -53,9 +53,10 @@ def sample_connections(system: System, conns: Connections,
 
 
 @lru_cache(maxsize=64)
-def _hamiltonian(system: System) -> tuple[NDArray, int]:
+def _hamiltonian(system: System) -> tuple[NDArray, NDArray | None]:
     """H with z' = H z for z = (x, λ, 1): ẋ = Ax + BR⁻¹Bᵀλ + c, λ' = −Aᵀλ (original
-    coordinates), and the smallest p with H^p = 0 exactly (0 when H is not nilpotent)."""
+    coordinates), and when H is nilpotent (H^p = 0 exactly) the x-rows of its Taylor terms
+    stacked, (p·n, 2n+1): x(t) = Σ_j t^j [H^j/j!]_x z(0)."""
     n = system.n
     H = np.zeros((2 * n + 1, 2 * n + 1))
     H[:n, :n] = system.A
@@ -64,61 +65,66 @@ def _hamiltonian(system: System) -> tuple[NDArray, int]:
     H[n:2 * n, n:2 * n] = -system.A.T
     H.setflags(write=False)
     power = np.eye(2 * n + 1)
+    rows = [power[:n]]
     for p in range(1, 2 * n + 3):
-        power = power @ H
+        power = power @ H / p
         if not power.any():
-            return H, p
-    return H, 0
+            taylor = np.concatenate(rows)
+            taylor.setflags(write=False)
+            return H, taylor
+        rows.append(power[:n])
+    return H, None
 
 
 def initial_costates(system: System, conns: Connections) -> NDArray:
-    """z(0) = (x₀, λ(0), 1) per connection, λ(0) = e^{Aᵀτ} d: the start of `rollout`."""
-    P = len(conns)
+    """λ(0) = e^{Aᵀτ} d per connection (P, n), original coordinates: with x₀ it fixes the whole
+    connection (u(t) = R⁻¹Bᵀ e^{−Aᵀt} λ(0)), and it is where `rollout` starts."""
     prop = propagators(system, conns.tau, staircase=True)
     d = costates(system, conns, prop)
-    lam0 = rows_matmul(np.einsum("kji,kj->ki", prop.Phi, d), system.staircase.V.T)
-    return np.concatenate([conns.x0, lam0, np.ones((P, 1))], axis=1)
+    return rows_matmul(np.einsum("kji,kj->ki", prop.Phi, d), system.staircase.V.T)
 
 
 def rollout(system: System, conns: Connections, steps: int | NDArray,
-            z0: NDArray | None = None) -> NDArray:
+            lam0: NDArray | None = None) -> NDArray:
     """States at t = jτ/steps_e, j = 0 … S, for each connection e: (P, S + 1, n), S = max steps.
 
     z(t) = e^{Ht} z(0) for the Hamiltonian system of the connection. When H is nilpotent (A is)
     the exponential is a finite polynomial: z(t) = Σ_p t^p/p! H^p z(0), exact, evaluated at all
     steps at once. Otherwise one exact step matrix E = e^{HΔ} per connection (Δ = τ/steps_e)
     and its powers by doubling: z_{m+j} = E^m z_j for all j < m at once. Rows beyond a
-    connection's own steps_e continue the motion past x₁ and are to be ignored by the caller.
-    `z0` (from `initial_costates`) can be passed in when the same connections are rolled out
-    again.
+    connection's own steps_e repeat its final state, so whole rows can be tested at once.
+    `lam0` (from `initial_costates`) can be passed in when it is known already.
     """
     P, n = len(conns), system.n
-    steps = np.broadcast_to(np.asarray(steps, dtype=int), (P,))
+    steps = np.asarray(steps, dtype=int)
+    steps = np.full(P, steps) if steps.ndim == 0 else steps
     S = int(steps.max(initial=0))
     if P == 0:
         return np.zeros((0, S + 1, n))
-    z = initial_costates(system, conns) if z0 is None else z0
-    H, index = _hamiltonian(system)
+    lam0 = initial_costates(system, conns) if lam0 is None else lam0
+    z = np.concatenate([conns.x0, lam0, np.ones((P, 1))], axis=1)  # z(0) = (x₀, λ(0), 1)
+    H, taylor = _hamiltonian(system)
     dt = conns.tau / steps
-    if index:
-        terms = [z[:, :n]]
-        v = z
-        fact = 1.0
-        for p in range(1, index):
-            v = v @ H.T
-            fact *= p
-            terms.append(v[:, :n] / fact)
-        t = dt[:, None] * np.arange(S + 1)[None, :]  # (P, S+1)
-        states = terms[-1][:, None, :] * np.ones((1, S + 1, 1))
-        for term in terms[-2::-1]:  # Horner in t
-            states = states * t[:, :, None] + term[:, None, :]
+    if taylor is not None:
+        terms = rows_matmul(z, taylor.T).reshape(P, -1, n)  # x-coefficients of t^j
+        # t = jτ/steps, held at τ beyond the connection's own steps
+        t = np.minimum(dt[:, None] * np.arange(S + 1)[None, :], conns.tau[:, None])[:, :, None]
+        states = np.empty((P, S + 1, n))
+        states[:] = terms[:, -1:, :]
+        for j in range(terms.shape[1] - 2, -1, -1):  # Horner in t
+            states *= t
+            states += terms[:, j:j + 1, :]
         return states
     E = expm_small(H[None] * dt[:, None, None])
     Z = z[:, None, :]  # (P, m, 2n+1): states 0 … m−1
-    while Z.shape[1] < S + 1:
-        Z = np.concatenate([Z, np.matmul(Z, E.transpose(0, 2, 1))], axis=1)
-        E = E @ E
-    return Z[:, : S + 1, :n].copy()
+    while Z.shape[1] < S + 1:  # the same doublings whatever S: rows do not depend on the batch
+        Z = np.concatenate([Z, stacked_matmul(Z, E.transpose(0, 2, 1))], axis=1)
+        E = stacked_matmul(E, E)
+    states = Z[:, : S + 1, :n]
+    if steps.min() < S:  # hold each connection's final state beyond its own steps
+        beyond = np.arange(S + 1)[None, :, None] > steps[:, None, None]
+        return np.where(beyond, states[np.arange(P), steps][:, None, :], states)
+    return states.copy()
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dfmt_cli import presets, steer
+from dfmt_cli import Connections, presets, steer
 from dfmt_cli.collision import CollisionChecker
 from dfmt_cli.geometry import Box
 from dfmt_cli.problem import StateBounds, Workspace
@@ -23,7 +23,7 @@ def test_consecutive_samples_are_closer_than_the_resolution():
     x0 = rng.uniform(BOUNDS.lower, BOUNDS.upper, (20, 4))
     x1 = rng.uniform(BOUNDS.lower, BOUNDS.upper, (20, 4))
     conns = steer(DI, x0, x1)
-    states, steps, _ = ch.sample_edges(conns)
+    states, steps = ch.sample_edges(conns)
     for i in range(20):
         pos = states[i, : steps[i] + 1, :2]
         assert np.linalg.norm(np.diff(pos, axis=0), axis=1).max() < 0.002
@@ -73,3 +73,27 @@ def test_counts_are_kept():
     conns = steer(DI, np.full((3, 4), 0.5), np.full((3, 4), 0.55) * [1, 1, 0, 0])
     ch.edges_free(conns)
     assert ch.stats.edges_checked == 3 and ch.stats.segments_checked >= 3 * 16
+
+
+def test_a_coarse_resolution_still_rejects_an_edge_through_a_small_obstacle():
+    # At resolution 1 the 16-step sampling already suffices; the edge's closed segments still
+    # find the small box around its midpoint.
+    box = Box(np.array([0.495, 0.495]), np.array([0.505, 0.505]))
+    conns = steer(DI, [[0.1, 0.5, 0.5, 0]], [[0.9, 0.5, 0.5, 0]], tau=1.6)
+    assert not checker([box], resolution=1.0).edges_free(conns)[0]
+    assert checker(resolution=1.0).edges_free(conns)[0]
+
+
+def test_verdicts_do_not_depend_on_the_other_edges_of_a_call():
+    boxes = [Box(np.array([0.3, 0.0]), np.array([0.35, 0.7])),
+             Box(np.array([0.6, 0.3]), np.array([0.65, 1.0]))]
+    rng = np.random.default_rng(3)
+    x0 = rng.uniform(BOUNDS.lower, BOUNDS.upper, (80, 4)) * [1, 1, 0.3, 0.3]
+    x1 = rng.uniform(BOUNDS.lower, BOUNDS.upper, (80, 4)) * [1, 1, 0.3, 0.3]
+    conns = steer(DI, x0, x1)
+    ch = checker(boxes, resolution=0.01)
+    together = ch.edges_free(conns)
+    assert 5 < together.sum() < 75  # a mix of free and colliding edges
+    alone = [ch.edges_free(Connections(x0[i:i + 1], x1[i:i + 1], conns.tau[i:i + 1],
+                                       conns.cost[i:i + 1]))[0] for i in range(80)]
+    assert together.tolist() == alone

@@ -53,6 +53,10 @@ def test_box_and_ball_segment_tests_agree_with_shapely_on_random_segments():
     for poly in polys:
         ref |= shapely.intersects(lines, poly)
     assert np.array_equal(ours, ref)
+    pts_ref = np.zeros(p0.shape[0], bool)
+    for poly in polys:
+        pts_ref |= shapely.intersects(shapely.points(p0), poly)
+    assert np.array_equal(obs.points_hit(p0), pts_ref)
     ball = ObstacleSet((Ball(np.array([0.5, 0.5]), 0.3),))
     dist = shapely.distance(lines, shapely.Point(0.5, 0.5))
     clear = np.abs(dist - 0.3) > 1e-9  # away from the tangent case

@@ -23,6 +23,7 @@ from dfmt_cli import (
     zero_input_response,
 )
 from dfmt_cli.tau_search import tau_star as general_tau_star
+from dfmt_cli.trajectory import initial_costates
 
 from .conftest import random_controllable
 
@@ -236,3 +237,31 @@ def test_property_tau_star_never_loses_to_a_grid_for_random_systems(seed, n, m):
         c = fixed_time_cost(s, np.repeat(x0[i:i + 1], grid.size, 0),
                             np.repeat(x1[i:i + 1], grid.size, 0), grid)
         assert costs[i] <= c.min() * (1 + 1e-9)
+
+
+def test_rollouts_are_bit_identical_in_any_batch(any_system):
+    """What lets a planner batch and speculate collision checks: an edge's samples (hence its
+    verdict) never depend on the other edges of the call."""
+    x0, x1 = pairs_for(any_system, 60, seed=9, scale=0.5)
+    conns = steer(any_system, x0, x1, tau_max=TAU_MAX)
+    steps = np.random.default_rng(1).integers(1, 70, 60)
+    lam_all = initial_costates(any_system, conns)
+    full = rollout(any_system, conns, steps)
+    for idx in (np.arange(1), np.arange(7, 9), np.arange(3, 60, 4),
+                np.random.default_rng(2).permutation(60)):
+        sub = Connections(x0[idx], x1[idx], conns.tau[idx], conns.cost[idx])
+        assert np.array_equal(initial_costates(any_system, sub), lam_all[idx])
+        part = rollout(any_system, sub, steps[idx])
+        for k, i in enumerate(idx):  # rows up to each edge's own steps
+            assert np.array_equal(part[k, : steps[i] + 1], full[i, : steps[i] + 1])
+
+
+def test_rollout_rows_beyond_an_edges_own_steps_hold_its_final_state(any_system):
+    x0, x1 = pairs_for(any_system, 6, seed=10, scale=0.5)
+    conns = steer(any_system, x0, x1, tau_max=TAU_MAX)
+    steps = np.array([3, 8, 20, 20, 41, 64])
+    states = rollout(any_system, conns, steps)
+    for i, s in enumerate(steps):
+        scale = 1.0 + np.abs(states[i]).max()
+        assert np.abs(states[i, s] - x1[i]).max() < 1e-8 * scale
+        assert np.abs(states[i, s:] - states[i, s]).max() < 1e-12 * scale

@@ -8,8 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-# check(src, dst, tau, cost) -> collision-free flags, one per directed edge src[k] → dst[k]
-EdgeChecker = Callable[[NDArray, NDArray, NDArray, NDArray], NDArray]
+# check(edges) -> collision-free flags, one per edge id of the planner's NeighbourGraph (the
+# caller knows the states and what it may have precomputed about each edge; planners do not)
+EdgeChecker = Callable[[NDArray], NDArray]
 
 
 @dataclass(frozen=True)

@@ -2,8 +2,11 @@
 
 Both solves run in the same process on the same samples and threshold (the uncached one is the
 cached one's twin: N = the cache's collision-free samples, r = the cache's), so the ratio
-measures only the precomputation. Times are the best of `repeats`; peak memory is the process's
-peak resident set size after each phase (it only grows, so run the build first).
+measures only the precomputation. A third solve is the one a user would otherwise run,
+`dfmt solve --samples N` (N collision-free samples, its own threshold): more samples than the
+cache keeps, so it is slower and slightly cheaper. Times are the best of `repeats`; peak memory
+is the process's peak resident set size after each phase (it only grows, so run the build
+first).
 """
 
 from __future__ import annotations
@@ -39,10 +42,19 @@ class CacheBenchmark:
     cached_load_seconds: float = float("nan")
     peak_after_solves_mb: float = float("nan")
     same_cost: bool = True
+    free_samples: int = 0  # the cache's samples outside this problem's obstacles
+    cost: float = float("nan")  # of the cached (and the twin) solve
+    # `dfmt solve --samples N` as a user runs it: N free samples, its own threshold
+    user_seconds: float = float("nan")
+    user_cost: float = float("nan")
 
     @property
     def ratio(self) -> float:
         return self.uncached_seconds / self.cached_seconds
+
+    @property
+    def user_ratio(self) -> float:
+        return self.user_seconds / self.cached_seconds
 
     @property
     def mb_per_1000(self) -> float:
@@ -70,13 +82,21 @@ def run(problem: Problem, samples: int, *, repeats: int = 3,
         twin = problem.with_planner(samples=roadmap.samples.states.shape[0],
                                     radius=roadmap.threshold.value, seed=cfg.seed,
                                     sampler=cfg.sampler)
-        uncached_times = []
+        uncached_times, user_times = [], []
         for _ in range(repeats):
             t0 = time.perf_counter()
             direct = solve(twin)
             uncached_times.append(time.perf_counter() - t0)
+        user = problem.with_planner(samples=samples)
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            plain = solve(user)
+            user_times.append(time.perf_counter() - t0)
     return dataclasses.replace(build, uncached_seconds=min(uncached_times),
                                cached_seconds=min(cached_times),
                                cached_load_seconds=min(loads),
                                peak_after_solves_mb=peak_rss_mb(),
-                               same_cost=direct.plan.cost == cached.plan.cost)
+                               same_cost=direct.plan.cost == cached.plan.cost,
+                               free_samples=int(roadmap.samples.states.shape[0]),
+                               cost=cached.plan.cost, user_seconds=min(user_times),
+                               user_cost=plain.plan.cost)

@@ -36,7 +36,8 @@ cache_app = typer.Typer(no_args_is_help=True,
                         help="Obstacle-independent neighbour caches: build and inspect.")
 app.add_typer(cache_app, name="cache")
 
-console = Console(soft_wrap=True)
+# Piped into a log (CI), Rich would assume 80 columns and cut table figures short with "…".
+console = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 160)
 err_console = Console(stderr=True)
 
 
@@ -423,8 +424,16 @@ def bench_cache(
                       f"{big.file_mb:.1f}", f"{big.mb_per_1000:.2f}",
                       f"{big.peak_after_build_mb:.0f}", "", "", "")
     console.print(table)
-    console.print(f"cached solve (incl. {res.cached_load_seconds:.3f} s loading) and uncached "
-                  f"solve on the same samples and threshold; identical cost: {res.same_cost}")
+    same = "identical" if res.same_cost else "DIFFERENT"
+    console.print(f"like for like: the cached solve ({res.cached_seconds:.3f} s, incl. "
+                  f"{res.cached_load_seconds:.3f} s loading) against the uncached solve on the "
+                  f"same {res.free_samples:,} collision-free samples and threshold "
+                  f"({res.uncached_seconds:.3f} s): {res.ratio:.1f}×, {same} cost "
+                  f"{res.cost:.6g}", highlight=False)
+    console.print(f"as a user would run it without the cache: `dfmt solve --samples "
+                  f"{res.samples}` ({res.samples:,} collision-free samples, its own threshold) "
+                  f"{res.user_seconds:.3f} s, cost {res.user_cost:.6g}: {res.user_ratio:.1f}×",
+                  highlight=False)
 
 
 @app.command("bench-steering")

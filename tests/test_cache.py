@@ -190,3 +190,37 @@ def test_cli_build_info_solve_and_errors(tmp_path):
         res = runner.invoke(app, args)
         assert res.exit_code == 2 and "Traceback" not in res.output
         assert str(bad) in res.output or "connection" in res.output
+
+
+@pytest.mark.parametrize("name", ["unstable_saddle", "cw_rendezvous"])
+def test_cached_and_uncached_solves_agree_bit_for_bit_for_drifting_systems(tmp_path, name):
+    """Systems whose rollouts use the matrix exponential (not a finite polynomial): the cached
+    solve must still make exactly the uncached one's decisions."""
+    problem = load_problem(Path(f"problems/{name}.yaml"))
+    cfg = dataclasses.replace(problem.planner, samples=500, seed=2)
+    build_cache(problem, cfg, tmp_path / "c.npz")
+    roadmap, _ = roadmap_from_cache(tmp_path / "c.npz", problem)
+    cached = solve(problem, roadmap=roadmap)
+    direct = solve(problem.with_planner(samples=roadmap.samples.states.shape[0], seed=2,
+                                        radius=roadmap.threshold.value))
+    assert cached.plan.status == direct.plan.status
+    assert np.array_equal(cached.plan.path, direct.plan.path)
+    assert cached.plan.cost == direct.plan.cost
+    assert cached.counts["collision_checks"] == direct.counts["collision_checks"]
+    assert cached.counts["collision_segments"] == direct.counts["collision_segments"]
+
+
+def test_bench_cache_measures_build_size_and_both_ratios():
+    from dfmt_cli.bench_cache import run
+
+    problem = load_problem(MAZE)
+    res = run(problem, 400, repeats=1)
+    assert res.samples == 400 and res.edges > 400 and res.file_mb > 0
+    assert res.same_cost and np.isfinite(res.cost)
+    assert 300 < res.free_samples < 400  # the maze's obstacles drop some of the cache's samples
+    assert res.cached_seconds > 0 and res.uncached_seconds > 0 and res.user_seconds > 0
+    assert res.ratio == res.uncached_seconds / res.cached_seconds
+    out = runner.invoke(app, ["bench-cache", str(MAZE), "--samples", "300", "--repeats", "1"])
+    assert out.exit_code == 0, out.output
+    assert "like for like" in out.output and "identical cost" in out.output
+    assert "dfmt solve --samples 300" in out.output and "…" not in out.output

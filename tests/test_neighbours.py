@@ -58,3 +58,12 @@ def test_backward_lists_are_the_transpose_of_the_forward_lists():
     assert fwd == bwd and len(fwd) == g.num_edges
     # drift makes the graph directed: some edge has no reverse
     assert any((j, i) not in {(a, b) for a, b, _ in fwd} for i, j, _ in fwd)
+
+
+@pytest.mark.parametrize("num_nodes", [300, 70_000, 5_000_000_000])
+def test_the_transpose_sort_is_a_stable_sort(num_nodes):
+    from dfmt_cli.neighbours import _stable_node_argsort
+
+    nodes = np.random.default_rng(num_nodes % 97).integers(0, num_nodes, 20_000)
+    assert np.array_equal(_stable_node_argsort(nodes, num_nodes),
+                          np.argsort(nodes, kind="stable"))

@@ -11,8 +11,13 @@ Checking is batched across iterations too, without changing what Algorithm 1 com
 iteration needs an edge whose verdict is unknown, the edges the next `lookahead` wavefront nodes
 would need as H stands now (their X_near and y_min, lines 5–8) are checked in the same call and
 their verdicts kept. A verdict is a property of the edge alone, so a guess that H later changes
-only costs a wasted check; each call's fixed cost (a rollout, the geometry) is shared by several
-iterations. `Plan.collision_checks` counts the edges Algorithm 1 itself asked about.
+only costs a wasted check (measured on the maze: under 0.2 % of the checks), while each call's
+fixed cost (a rollout, the geometry) is shared by several iterations. `Plan.collision_checks`
+counts the edges Algorithm 1 itself asked about.
+
+Lines 7–8 are not rescanned for every x of every X_near: `_Parents` keeps each x's y_min as H
+changes (a node joining H can only improve it; a node leaving H invalidates the entries it was
+y_min of), which is exact and spares most scans of Near⁻(x).
 """
 
 from __future__ import annotations

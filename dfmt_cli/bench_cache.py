@@ -4,9 +4,9 @@ Both solves run in the same process on the same samples and threshold (the uncac
 cached one's twin: N = the cache's collision-free samples, r = the cache's), so the ratio
 measures only the precomputation. A third solve is the one a user would otherwise run,
 `dfmt solve --samples N` (N collision-free samples, its own threshold): more samples than the
-cache keeps, so it is slower and slightly cheaper. Times are the best of `repeats`; peak memory
-is the process's peak resident set size after each phase (it only grows, so run the build
-first).
+cache keeps, so it is slower and slightly cheaper. The three solves take turns, `repeats`
+times, and each reports its best time; peak memory is the process's peak resident set size
+after each phase (it only grows, so run the build first).
 """
 
 from __future__ import annotations
@@ -72,23 +72,22 @@ def run(problem: Problem, samples: int, *, repeats: int = 3,
                                path.stat().st_size / 1e6)
         if not solve_too:
             return build
-        cached_times, loads = [], []
+        roadmap, _ = roadmap_from_cache(path, problem)  # for the twin's samples and r
+        twin = problem.with_planner(samples=roadmap.samples.states.shape[0],
+                                    radius=roadmap.threshold.value, seed=cfg.seed,
+                                    sampler=cfg.sampler)
+        user = problem.with_planner(samples=samples)
+        cached_times, loads, uncached_times, user_times = [], [], [], []
+        # interleaved, so that a slow spell of a shared machine hits every variant alike
         for _ in range(repeats):
             t0 = time.perf_counter()
             roadmap, _ = roadmap_from_cache(path, problem)
             cached = solve(problem, roadmap=roadmap)
             cached_times.append(time.perf_counter() - t0)
             loads.append(roadmap.timing["cache_load"])
-        twin = problem.with_planner(samples=roadmap.samples.states.shape[0],
-                                    radius=roadmap.threshold.value, seed=cfg.seed,
-                                    sampler=cfg.sampler)
-        uncached_times, user_times = [], []
-        for _ in range(repeats):
             t0 = time.perf_counter()
             direct = solve(twin)
             uncached_times.append(time.perf_counter() - t0)
-        user = problem.with_planner(samples=samples)
-        for _ in range(repeats):
             t0 = time.perf_counter()
             plain = solve(user)
             user_times.append(time.perf_counter() - t0)

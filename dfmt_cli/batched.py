@@ -71,7 +71,7 @@ def expm_small(M: NDArray) -> NDArray:
     scipy.linalg.expm loops over a stack in Python; here the whole stack moves at once. Each
     matrix is scaled by its own power of two and gets the same number of terms, so its result
     does not depend on the rest of the stack (collision rollouts must give the same states
-    whether an edge is checked alone, among others, or profiled for a cache).
+    whether an edge is checked alone or among others).
     """
     norm = np.abs(M).sum(axis=1).max(axis=1, initial=0.0)  # ‖M_i‖₁
     s = np.ceil(np.log2(np.maximum(norm / 0.25, 1.0))).astype(int)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import heapq
+
 import numpy as np
 import pytest
 from scipy.sparse import csr_matrix
@@ -9,6 +11,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from dfmt_cli.neighbours import NeighbourGraph, PairSet
 from dfmt_cli.planners import dfmt, dprm
+from dfmt_cli.planners.plan import peek
 
 
 def random_graph(seed: int, N: int = 120, p: float = 0.08, ties: bool = False):
@@ -155,3 +158,15 @@ def test_an_unreachable_goal_is_a_failure_with_a_reason_never_a_partial_cost():
         assert plan.status == "failed" and words in plan.reason
         assert plan.path.size == 0 and plan.cost == float("inf")
         assert plan.tree_size > 10  # it did explore before giving up
+
+
+def test_peek_lists_the_smallest_live_queue_entries_in_order_without_popping():
+    rng = np.random.default_rng(0)
+    heap = []
+    for v in range(300):
+        heapq.heappush(heap, (float(rng.integers(0, 50)), v))
+    before = list(heap)
+    assert peek(heap, 12) == sorted(heap)[:12]
+    odd = [e for e in sorted(heap) if e[1] % 2][:7]
+    assert peek(heap, 7, lambda c, v: v % 2 == 1) == odd
+    assert heap == before and peek([], 5) == []

@@ -23,13 +23,20 @@ y_min of), which is exact and spares most scans of Near⁻(x).
 from __future__ import annotations
 
 import heapq
-from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..neighbours import NeighbourGraph
-from .plan import EdgeChecker, Plan, failed, solved
+from .plan import EdgeChecker, Plan, failed, peek, solved
+
+
+def _rows(indptr: NDArray, lengths: NDArray, nodes: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """The CSR rows `nodes` concatenated: their flat positions, each row's offset in that list
+    and each row's length (lengths = np.diff(indptr), passed in to be computed once)."""
+    starts, ln = indptr[nodes], lengths[nodes]
+    offsets = np.cumsum(ln) - ln
+    return np.repeat(starts - offsets, ln) + np.arange(int(ln.sum())), offsets, ln
 
 
 def _best_parents(graph: NeighbourGraph, xs: NDArray, h_cost: NDArray, bwd_len: NDArray
@@ -38,10 +45,7 @@ def _best_parents(graph: NeighbourGraph, xs: NDArray, h_cost: NDArray, bwd_len: 
     (the lowest node index among ties), that total, and the edge id of (y_min, x). h_cost[y] is
     Cost[y] for y ∈ H and inf elsewhere; every x must have a neighbour in H. bwd_len: the
     lengths of the Near⁻ lists."""
-    starts = graph.bwd_indptr[xs]
-    lengths = bwd_len[xs]
-    offsets = np.cumsum(lengths) - lengths
-    flat = np.repeat(starts - offsets, lengths) + np.arange(offsets[-1] + lengths[-1])
+    flat, offsets, lengths = _rows(graph.bwd_indptr, bwd_len, xs)
     ys = graph.bwd_indices[flat]
     total = h_cost[ys] + graph.bwd_cost[flat]
     best = np.minimum.reduceat(total, offsets)
@@ -86,9 +90,7 @@ class _Parents:
     def joined(self, new: NDArray, cost: NDArray) -> None:
         """The nodes `new` (with Cost `cost`) entered H."""
         g = self.graph
-        starts, lengths = g.indptr[new], self.fwd_len[new]
-        offsets = np.cumsum(lengths) - lengths
-        e = np.repeat(starts - offsets, lengths) + np.arange(int(lengths.sum()))
+        e, _, lengths = _rows(g.indptr, self.fwd_len, new)
         xs = g.indices[e]
         v = np.repeat(new, lengths)
         total = np.repeat(cost, lengths) + g.cost[e]
@@ -109,22 +111,6 @@ class _Parents:
     def left(self, z: int, fwd: NDArray) -> None:
         """z (with Near⁺(z) = fwd) left H: its children-to-be must scan again."""
         self.known[fwd[self.y[fwd] == z]] = False
-
-
-def peek(heap: list[tuple[float, int]], k: int,
-         live: Callable[[float, int], bool] | None = None) -> list[tuple[float, int]]:
-    """The k smallest heap entries (those `live` accepts), in order, without popping: a
-    best-first walk down the heap's tree (a child is never smaller than its parent)."""
-    out: list[tuple[float, int]] = []
-    frontier = [(heap[0], 0)] if heap else []
-    while frontier and len(out) < k:
-        entry, i = heapq.heappop(frontier)
-        if live is None or live(*entry):
-            out.append(entry)
-        for child in (2 * i + 1, 2 * i + 2):
-            if child < len(heap):
-                heapq.heappush(frontier, (heap[child], child))
-    return out
 
 
 def dfmt(graph: NeighbourGraph, start: int, goal: NDArray, check: EdgeChecker, *,

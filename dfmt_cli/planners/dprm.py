@@ -16,8 +16,7 @@ import heapq
 import numpy as np
 
 from ..neighbours import NeighbourGraph
-from .dfmt import peek
-from .plan import EdgeChecker, Plan, failed, solved
+from .plan import EdgeChecker, Plan, failed, peek, solved
 
 
 def _improving(graph: NeighbourGraph, u: int, c_u: float, cost: np.ndarray,

@@ -1,7 +1,9 @@
-"""The result every planner returns, and the edge-checking callback it is given."""
+"""The result every planner returns, the edge-checking callback it is given, and the queue
+peek both planners use to batch their checks."""
 
 from __future__ import annotations
 
+import heapq
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -60,3 +62,19 @@ def solved(node: int, parent: NDArray, cost: NDArray, edge_cost_of: NDArray,
     return Plan("solved", "", path, float(cost[node]), edge_tau_of[path[1:]].copy(),
                 edge_cost_of[path[1:]].copy(), parent, cost, edge_tau_of, edge_cost_of, checks,
                 expanded)
+
+
+def peek(heap: list[tuple[float, int]], k: int,
+         live: Callable[[float, int], bool] | None = None) -> list[tuple[float, int]]:
+    """The k smallest heap entries (those `live` accepts), in order, without popping: a
+    best-first walk down the heap's tree (a child is never smaller than its parent)."""
+    out: list[tuple[float, int]] = []
+    frontier = [(heap[0], 0)] if heap else []
+    while frontier and len(out) < k:
+        entry, i = heapq.heappop(frontier)
+        if live is None or live(*entry):
+            out.append(entry)
+        for child in (2 * i + 1, 2 * i + 2):
+            if child < len(heap):
+                heapq.heappush(frontier, (heap[child], child))
+    return out

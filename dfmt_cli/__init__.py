@@ -9,7 +9,7 @@ The library API (usable without the CLI):
     tau_star, steer, Connections         optimal connections (Section III)
     chain, Trajectory                    optimal controls and states along waypoint chains
     load_problem, problem_from_dict      problems from files or plain data, validated
-    solve, SolveResult                   plan (DFMT* or DPRM*)
+    solve, SolveResult                   plan (DFMT*, DPRM* or the bidirectional BDFMT*)
     write_outputs                        trajectory.json and plot.png of a result
 
 Layers, each importing only those below it: dynamics/ (pure math), world/ (the problem and

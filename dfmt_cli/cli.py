@@ -88,7 +88,7 @@ def solve_command(
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write plot.png."),
     *, overrides: dict[str, Any],
 ) -> None:
-    """Plan a trajectory with DFMT* or DPRM*; write trajectory.json and plot.png.
+    """Plan a trajectory with DFMT*, DPRM* or BDFMT*; write trajectory.json and plot.png.
 
     Every planner setting of the problem file can be overridden here. The result directory is
     outputs/<problem name>/ unless --out is given; an existing result is never overwritten
@@ -142,7 +142,7 @@ def bench_command(
     runs: int = typer.Option(50, help="Independent solves per (variant, N)."),
     variants: str = typer.Option("dfmt-opt,dfmt-fixed,dprm-opt,dprm-fixed",
                                  help="Comma-separated: dfmt-opt, dfmt-fixed, dprm-opt, "
-                                      "dprm-fixed."),
+                                      "dprm-fixed, bdfmt-opt, bdfmt-fixed."),
     cache: bool = typer.Option(False, "--cache/--no-cache",
                                help="Also run every variant with a neighbour cache (built "
                                     "before timing; build time reported separately)."),
@@ -157,7 +157,7 @@ def bench_command(
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (--executor dask)."),
     *, overrides: dict[str, Any],
 ) -> None:
-    """Monte Carlo comparison of DFMT*/DPRM* variants: cost vs time, success rate vs N.
+    """Monte Carlo comparison of DFMT*/DPRM*/BDFMT* variants: cost vs time, success vs N.
 
     Writes runs.csv (one row per solve), summary.csv/summary.json (per variant and N),
     caches.csv (cache builds), cost_vs_time.png, success_vs_n.png and cost_vs_n.png. The

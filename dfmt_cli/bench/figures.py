@@ -12,7 +12,8 @@ from ..files import atomic_write
 from .monte_carlo import label
 
 _STYLES = {"dfmt-opt": ("tab:blue", "o"), "dfmt-fixed": ("tab:orange", "s"),
-           "dprm-opt": ("tab:green", "^"), "dprm-fixed": ("tab:red", "D")}
+           "dprm-opt": ("tab:green", "^"), "dprm-fixed": ("tab:red", "D"),
+           "bdfmt-opt": ("tab:purple", "v"), "bdfmt-fixed": ("tab:brown", "P")}
 
 
 def _style(variant: str) -> dict:

@@ -39,11 +39,14 @@ VARIANTS = {f"{a}-{_SHORT[c]}": (a, c) for a in ALGORITHMS for c in CONNECTIONS}
 QUICK = {"samples": (300, 600), "runs": 3}
 PHASES = ("sampling", "cost_threshold", "neighbours", "cache_load", "collision_checks",
           "search", "verification")
-RUN_COLUMNS = ["variant", "algorithm", "connection", "cache", "N", "run", "seed",
+# termination: bdfmt's setting (blank for the other planners); collision_edges_checked counts
+# the edges CollisionFree rolled out, look-ahead guesses included (collision_checks: those the
+# search asked about)
+RUN_COLUMNS = ["variant", "algorithm", "termination", "connection", "cache", "N", "run", "seed",
                "samples_used", "cost_threshold", "cost_threshold_mode", "success", "cost",
                "duration", "control_energy", "time_total", *(f"time_{p}" for p in PHASES),
-               "cost_evaluations", "collision_checks", "nodes_expanded", "peak_memory_mb",
-               "workers", "error"]
+               "cost_evaluations", "collision_checks", "collision_edges_checked",
+               "nodes_expanded", "tree_size", "peak_memory_mb", "workers", "error"]
 
 
 def label(variant: str) -> str:
@@ -131,6 +134,8 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
     try:
         prob = problem.with_planner(algorithm=algorithm, connection=connection, samples=job.N,
                                     seed=job.seed)
+        if algorithm == "bdfmt":
+            row["termination"] = prob.planner.termination
         roadmap = None
         if job.cache:
             roadmap = roadmap_from_cache(prob, load_cache(Path(job.cache_path)))
@@ -143,7 +148,9 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
                    cost_threshold_mode=result.roadmap.threshold.mode, success=result.solved,
                    cost_evaluations=result.counts["cost_evaluations"],
                    collision_checks=result.counts["collision_checks"],
-                   nodes_expanded=result.counts["nodes_expanded"])
+                   collision_edges_checked=result.counts["collision_edges_checked"],
+                   nodes_expanded=result.counts["nodes_expanded"],
+                   tree_size=result.counts["tree_size"])
         if result.solved:
             traj = result.trajectory
             row.update(cost=traj.cost, duration=traj.duration,

@@ -26,13 +26,18 @@ _TREE_STEPS = 12
 _MAX_TREE_EDGES = 40_000
 
 
-def _tree_curves(result: SolveResult) -> np.ndarray:
+def _tree_curves(result: SolveResult, backward: bool = False) -> np.ndarray:
+    """The tree's edges (parent → child), or the backward tree's (node → its successor
+    towards the goal region), as rolled-out trajectories."""
     plan, nodes = result.plan, result.roadmap.nodes
-    child = np.flatnonzero(plan.parent >= 0)[:_MAX_TREE_EDGES]
+    parent, tau, cost = ((plan.backward.parent, plan.backward.edge_tau, plan.backward.edge_cost)
+                         if backward else (plan.parent, plan.tree_tau, plan.tree_cost))
+    child = np.flatnonzero(parent >= 0)[:_MAX_TREE_EDGES]
     if child.size == 0:
         return np.zeros((0, _TREE_STEPS + 1, nodes.shape[1]))
-    conns = Connections(nodes[plan.parent[child]], nodes[child], plan.tree_tau[child],
-                        plan.tree_cost[child])
+    ends = (nodes[child], nodes[parent[child]]) if backward else (nodes[parent[child]],
+                                                                   nodes[child])
+    conns = Connections(*ends, tau[child], cost[child])
     return rollout(result.problem.system, conns, _TREE_STEPS)
 
 
@@ -54,9 +59,15 @@ def render(result: SolveResult, path: Path) -> None:
     p = result.problem
     pos = list(p.workspace.position_indices)
     views = [(0, 1)] if len(pos) == 2 else [(0, 1), (0, 2)]
-    fig = Figure(figsize=(7.5 * len(views), 7.5))  # no pyplot: no global backend state
+    lo, hi = p.bounds.lower[pos], p.bounds.upper[pos]
+    # 7.5 in per view, about 6.6 in of it for the axes; as tall as the workspace's aspect asks
+    # (within 2:1 either way), plus room for the title and the legend below
+    aspect = min(max(max((hi[b] - lo[b]) / (hi[a] - lo[a]) for a, b in views), 0.5), 2.0)
+    fig = Figure(figsize=(7.5 * len(views), 6.6 * aspect + 1.8))  # no pyplot: no global state
     axs = fig.subplots(1, len(views), squeeze=False)
     curves = _tree_curves(result)[..., pos]
+    two_trees = result.plan.backward is not None
+    back = _tree_curves(result, backward=True)[..., pos] if two_trees else curves[:0]
     traj = result.trajectory
     if traj is not None:
         _, x, _ = traj.sample(traj.duration / 1000)
@@ -65,11 +76,15 @@ def render(result: SolveResult, path: Path) -> None:
         # velocity in position space: the position rows of ẋ = A x + B u + c
         wv = (wx @ p.system.A.T + wu @ p.system.B.T + p.system.c)[:, pos]
     for ax, (a, b) in zip(axs[0], views, strict=True):
-        lo, hi = p.bounds.lower[pos], p.bounds.upper[pos]
         _draw_obstacles(ax, p.workspace.obstacles, (a, b))
         if curves.shape[0]:
             ax.add_collection(LineCollection(curves[:, :, [a, b]], colors="0.6", linewidths=0.35,
-                                             alpha=0.7, zorder=1))
+                                             alpha=0.7, zorder=1,
+                                             label="forward tree" if two_trees else None))
+        if back.shape[0]:
+            ax.add_collection(LineCollection(back[:, :, [a, b]], colors="tab:orange",
+                                             linewidths=0.35, alpha=0.6, zorder=1,
+                                             label="backward tree (to the goal region)"))
         if traj is not None:
             ax.plot(x[:, pos[a]], x[:, pos[b]], color="tab:blue", linewidth=2.2, zorder=4,
                     label=f"solution, cost {traj.cost:.4g}, duration {traj.duration:.4g}")
@@ -97,15 +112,18 @@ def render(result: SolveResult, path: Path) -> None:
         names = "xyz"
         ax.set_xlabel(f"{names[a]} (state {pos[a]})")
         ax.set_ylabel(f"{names[b]} (state {pos[b]})")
-        ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
     cfg = result.config
     status = (f"cost {result.plan.cost:.4g}" if result.solved
               else f"FAILED: {result.plan.reason}")
     fig.suptitle(f"{p.name}: {variant_label(cfg.algorithm, cfg.connection, cfg.tau)}, "
                  f"N = {result.counts['samples']}, "
                  f"{result.roadmap.threshold.describe().split(' (')[0]}, {status}\n"
-                 f"tree: {result.plan.tree_size} nodes (grey: true edge trajectories)"
+                 + (f"trees: {result.plan.tree_size} nodes (true edge trajectories)" if two_trees
+                    else f"tree: {result.plan.tree_size} nodes (grey: true edge trajectories)")
                  + ("; 3-D: projections of the paths and obstacles" if len(pos) == 3 else ""),
                  fontsize=10)
-    fig.tight_layout()
+    # one legend below the views: it never hides the tree, the start or the goal
+    fig.legend(*axs[0][0].get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=8,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.9 / fig.get_figheight(), 1, 1))
     atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))

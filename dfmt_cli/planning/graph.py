@@ -83,6 +83,17 @@ class NeighbourGraph:
     def backward(self, j: int) -> slice:
         return slice(int(self.bwd_indptr[j]), int(self.bwd_indptr[j + 1]))
 
+    def reversed(self) -> NeighbourGraph:
+        """The transpose, for searches that grow backwards over Near⁻: its Near⁺(j) is this
+        graph's Near⁻(j) and vice versa, with the same c* and τ. Its edge e is this graph's
+        edge bwd_edge[e] (from indices[bwd_edge[e]] back to src[bwd_edge[e]]), so verdicts
+        about edges can be shared between the two; reversing it again gives this graph."""
+        forward_of = np.empty_like(self.bwd_edge)
+        forward_of[self.bwd_edge] = np.arange(self.bwd_edge.size)
+        return NeighbourGraph(self.num_nodes, self.bwd_indptr, self.indices[self.bwd_edge],
+                              self.bwd_indices, self.bwd_cost, self.tau[self.bwd_edge],
+                              self.indptr, self.indices, self.cost, forward_of)
+
 
 def csr_rows(indptr: NDArray, lengths: NDArray, nodes: NDArray) -> tuple[NDArray, NDArray,
                                                                           NDArray]:

@@ -1,7 +1,7 @@
 """The library entry point: a Problem in, a SolveResult out (what `dfmt solve` calls).
 
 Data flow: roadmap (SampleFree → cost threshold r → Near⁺/Near⁻ graph, or a neighbour cache)
-→ DFMT* or DPRM* with the collision checker → the trajectory π*[x₀, …, x_K] along the
+→ DFMT*, DPRM* or BDFMT* with the collision checker → the trajectory π*[x₀, …, x_K] along the
 returned path, re-verified at a finer resolution.
 """
 
@@ -91,7 +91,9 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
     progress(f"searching ({variant_label(config.algorithm, config.connection)}, "
              f"{roadmap.graph.num_edges:,} edges)")
     t0 = time.perf_counter()
-    plan = PLANNERS[config.algorithm][1](roadmap.graph, roadmap.start, goal, check)
+    _, planner, reads = PLANNERS[config.algorithm]
+    plan = planner(roadmap.graph, roadmap.start, goal, check,
+                   **{name: getattr(config, name) for name in reads})
     elapsed = time.perf_counter() - t0
     timing["collision_checks"] = checker.stats.seconds
     timing["search"] = elapsed - checker.stats.seconds

@@ -20,7 +20,8 @@ from ..errors import DfmtError
 from ..values import choice, integer, is_number, kind, mapping, non_negative, positive
 from ..values import suggest as _suggest
 
-ALGORITHMS = ("dfmt", "dprm")
+ALGORITHMS = ("dfmt", "dprm", "bdfmt")
+TERMINATIONS = ("best", "first")  # when bdfmt stops
 CONNECTIONS = ("optimal", "fixed")
 SAMPLERS = ("uniform", "halton")
 SOLVE, CACHE, BENCH = "solve", "cache build", "bench"
@@ -120,8 +121,15 @@ class PlannerConfig:
     """
 
     algorithm: str = setting(
-        "dfmt", _one_of(ALGORITHMS), "DFMT* or DPRM*", kind="`dfmt` \\| `dprm`",
-        commands=(SOLVE,), metavar="|".join(ALGORITHMS))
+        "dfmt", _one_of(ALGORITHMS), "DFMT*, DPRM* or BDFMT* (bidirectional DFMT*)",
+        kind="`dfmt` \\| `dprm` \\| `bdfmt`", commands=(SOLVE,), metavar="|".join(ALGORITHMS))
+    termination: str = setting(
+        "best", _one_of(TERMINATIONS),
+        "when `bdfmt` stops: `best` returns the cheapest meeting of its forward and backward "
+        "trees once no cheaper one can exist (without obstacles the Near graph's shortest "
+        "path); `first` returns the first meeting (no cost guarantee). Ignored by `dfmt` and "
+        "`dprm`", kind="`best` \\| `first`", commands=(SOLVE, BENCH),
+        metavar="|".join(TERMINATIONS))
     connection: str = setting(
         "optimal", _one_of(CONNECTIONS),
         "`optimal`: each edge uses its optimal arrival time τ*; `fixed`: every edge uses "

@@ -542,9 +542,11 @@ def test_a_goal_ball_sticking_out_of_the_bounds_is_judged_on_its_inside_part(tmp
 @pytest.mark.parametrize(
     ("key", "value", "phrase"),
     [
-        ("algorithm", "dfmtt", "must be one of dfmt, dprm, got the string 'dfmtt'; did you mean "
-                               "'dfmt'?"),
-        ("algorithm", 1, "must be one of dfmt, dprm, got 1"),
+        ("algorithm", "dfmtt", "must be one of dfmt, dprm, bdfmt, got the string 'dfmtt'; did "
+                               "you mean 'dfmt'?"),
+        ("algorithm", 1, "must be one of dfmt, dprm, bdfmt, got 1"),
+        ("termination", "frist", "must be one of best, first, got the string 'frist'; did you "
+                                 "mean 'first'?"),
         ("connection", "optimum", "did you mean 'optimal'?"),
         ("sampler", "Halton", "did you mean 'halton'?"),
         ("tau", 0, "must be positive, got 0"),

@@ -1,17 +1,20 @@
 """Planners over a NeighbourGraph and an edge checker; they know nothing of YAML or geometry.
 
-A new planner is one module here and one entry in `PLANNERS`.
+A new planner is one module here and one entry in `PLANNERS`: its name for users, the function
+and the planner settings (PlannerConfig fields) it takes as keyword arguments.
 """
 
 from collections.abc import Callable
 
+from .bdfmt import bdfmt
 from .dfmt import dfmt
 from .dprm import dprm
 from .plan import EdgeChecker, LazyChecks, Plan, Tree
 
-PLANNERS: dict[str, tuple[str, Callable[..., Plan]]] = {
-    "dfmt": ("DFMT*", dfmt),
-    "dprm": ("DPRM*", dprm),
+PLANNERS: dict[str, tuple[str, Callable[..., Plan], tuple[str, ...]]] = {
+    "dfmt": ("DFMT*", dfmt, ()),
+    "dprm": ("DPRM*", dprm, ()),
+    "bdfmt": ("BDFMT*", bdfmt, ("termination",)),
 }
 
 
@@ -27,5 +30,5 @@ def variant_label(algorithm: str, connection: str, tau: float | None = None) -> 
     return f"{PLANNERS[algorithm][0]}, {connection_label(connection, tau)}"
 
 
-__all__ = ["PLANNERS", "EdgeChecker", "LazyChecks", "Plan", "Tree", "connection_label", "dfmt",
-           "dprm", "variant_label"]
+__all__ = ["PLANNERS", "EdgeChecker", "LazyChecks", "Plan", "Tree", "bdfmt", "connection_label",
+           "dfmt", "dprm", "variant_label"]

@@ -19,6 +19,7 @@ the edges the next wavefront nodes would ask about are checked in the same call.
 from __future__ import annotations
 
 import heapq
+from collections.abc import Callable
 from functools import partial
 
 import numpy as np
@@ -73,9 +74,11 @@ class _Wavefront:
         """y_min, Cost[y_min] + c*(y_min, x) and the edge id of (y_min, x), per x ∈ xs."""
         return self.parents.query(xs)
 
-    def guesses(self, lookahead: int, unvisited: NDArray, x_near: NDArray) -> list[NDArray]:
+    def guesses(self, lookahead: int, unvisited: NDArray, x_near: NDArray,
+                useful: Callable[[NDArray, NDArray], NDArray] | None = None) -> list[NDArray]:
         """The parent edges the next `lookahead` wavefront nodes would ask line 9 about as H
-        stands now (their X_near and y_min), for LazyChecks to check along."""
+        stands now (their X_near and y_min), for LazyChecks to check along; with `useful`
+        (x, Cost → keep), only those of the x it keeps."""
         ahead = [self.graph.successors(v) for _, v in peek(self.heap, lookahead)]
         if not ahead:
             return []
@@ -85,7 +88,10 @@ class _Wavefront:
         self.mark[xs] = np.arange(xs.size)
         self.mark[x_near] = -1
         xs = xs[self.mark[xs] == np.arange(xs.size)]
-        return [self.parents.query(xs)[2]] if xs.size else []
+        if not xs.size:
+            return []
+        _, cost, edge = self.parents.query(xs)
+        return [edge if useful is None else edge[useful(xs, cost)]]
 
     def add(self, new: NDArray, cost: NDArray) -> None:
         """The nodes `new` join H at Cost `cost`. Their y_min entries are not read before

@@ -31,7 +31,8 @@ class Tree:
     edge_tau: NDArray
 
     @classmethod
-    def rooted(cls, num_nodes: int, root: int) -> Tree:
+    def rooted(cls, num_nodes: int, root: int | NDArray) -> Tree:
+        """The tree of the root(s) alone, at Cost 0."""
         cost = np.full(num_nodes, np.inf)
         cost[root] = 0.0
         return cls(np.full(num_nodes, -1, dtype=np.int64), cost, np.zeros(num_nodes),
@@ -98,7 +99,11 @@ class Plan:
     tree_tau: NDArray  # τ of the tree edge into v
     tree_cost: NDArray  # c* of the tree edge into v
     collision_checks: int
-    expanded: int  # nodes popped from the wavefront / Dijkstra queue
+    expanded: int  # nodes popped from the wavefront / Dijkstra queue (both queues, for bdfmt)
+    # A bidirectional search's backward tree (None otherwise): its parent[v] is v's next node
+    # towards the goal region, cost[v] v's cost-to-go, edge_cost/edge_tau those of the edge
+    # (v, parent[v]). The fields above hold the forward tree.
+    backward: Tree | None = None
 
     @property
     def solved(self) -> bool:
@@ -106,7 +111,11 @@ class Plan:
 
     @property
     def tree_size(self) -> int:
-        return int(np.count_nonzero(np.isfinite(self.cost_to_come)))
+        """Nodes in the tree (in either tree, for a bidirectional search)."""
+        reached = np.isfinite(self.cost_to_come)
+        if self.backward is not None:
+            reached |= np.isfinite(self.backward.cost)
+        return int(np.count_nonzero(reached))
 
 
 def solved(node: int, *, tree: Tree, checks: int, expanded: int) -> Plan:
@@ -117,11 +126,26 @@ def solved(node: int, *, tree: Tree, checks: int, expanded: int) -> Plan:
                 tree.edge_cost, checks, expanded)
 
 
-def failed(reason: str, *, tree: Tree, checks: int, expanded: int) -> Plan:
-    """No path: the reason and the tree grown before giving up, never a partial cost."""
+def met(node: int, *, tree: Tree, backward: Tree, checks: int, expanded: int) -> Plan:
+    """The plan through `node`, a node of both trees: its path through `tree` from the root,
+    then its path through `backward` to a root of the backward tree (in the goal region)."""
+    head = tree.path_to(node)
+    tail = backward.path_to(node)[::-1]  # node, its successor, …, the backward root
+    path = np.concatenate([head, tail[1:]])
+    edge_tau = np.concatenate([tree.edge_tau[head[1:]], backward.edge_tau[tail[:-1]]])
+    edge_cost = np.concatenate([tree.edge_cost[head[1:]], backward.edge_cost[tail[:-1]]])
+    return Plan("solved", "", path, float(tree.cost[node] + backward.cost[node]), edge_tau,
+                edge_cost, tree.parent, tree.cost, tree.edge_tau, tree.edge_cost, checks,
+                expanded, backward)
+
+
+def failed(reason: str, *, tree: Tree, checks: int, expanded: int,
+           backward: Tree | None = None) -> Plan:
+    """No path: the reason and the tree(s) grown before giving up, never a partial cost."""
     empty = np.zeros(0)
     return Plan("failed", reason, np.zeros(0, dtype=np.int64), float("inf"), empty, empty,
-                tree.parent, tree.cost, tree.edge_tau, tree.edge_cost, checks, expanded)
+                tree.parent, tree.cost, tree.edge_tau, tree.edge_cost, checks, expanded,
+                backward)
 
 
 def peek(heap: list[tuple[float, int]], k: int,

@@ -16,7 +16,7 @@ Pseudocode (`bdfmt` cites these lines; T^s = (V, E^s) for s ∈ {+, −}, Cost^s
  4  μ ← Cost⁺[x_init] + Cost⁻[x_init]; x_meet ← x_init              (μ = ∞ unless x_init ∈ M_goal)
  5  while not Stop:
  6      s ← + if Cost⁺[z⁺] ≤ Cost⁻[z⁻] else −
- 7      H_new ← Expand_s(z^s)
+ 7      H_new ← Expand_s(z^s, μ)
  8      for x ∈ H_new: if Cost⁺[x] + Cost⁻[x] < μ: μ ← Cost⁺[x] + Cost⁻[x]; x_meet ← x
  9      z^s ← argmin_{y ∈ H^s} Cost^s[y]                                  (∅ when H^s = ∅)
 10  if μ = ∞: return Failure
@@ -24,33 +24,40 @@ Pseudocode (`bdfmt` cites these lines; T^s = (V, E^s) for s ∈ {+, −}, Cost^s
 
 Stop = (H⁺ = H⁻ = ∅) or (μ < ∞ and (first connection or μ ≤ Cost⁺[z⁺] + Cost⁻[z⁻])). The
 default is the best path; `termination="first"` stops at the first meeting.
-Expand₊(z) is Algorithm 1, lines 4–15, on T⁺, W⁺, H⁺. Expand₋(z) is the same lines on the
-transposed graph: X_near ← Near⁻[V∖{z}, z, r] ∩ W⁻; for x ∈ X_near: Y_near ← Near⁺[V∖{x}, x, r]
-∩ H⁻, y_min ← argmin_{y ∈ Y_near} c*[x, y] + Cost⁻[y], and if CollisionFree[x, y_min]: x joins
-T⁻ with the edge (x, y_min). Ties: line 6 goes forward, line 9 (either side) and y_min go to the
-lowest node index, line 8 keeps the earlier meeting and, within one H_new, the lowest index.
+Expand₊(z, μ) is Algorithm 1, lines 4–15, on T⁺, W⁺, H⁺, except that an x ∈ X_near whose
+c_x = Cost⁺[y_min] + c*[y_min, x] has c_x + L⁻(x) ≥ μ is skipped (neither checked nor connected;
+it stays in W⁺), with L⁻(x) = Cost⁻[x] if x ∈ T⁻ and Cost⁻[z⁻] otherwise: no meeting through x
+could beat μ. Expand₋(z, μ) is the same on the transposed graph: X_near ← Near⁻[V∖{z}, z, r] ∩
+W⁻; for x ∈ X_near: Y_near ← Near⁺[V∖{x}, x, r] ∩ H⁻, y_min ← argmin_{y ∈ Y_near} c*[x, y] +
+Cost⁻[y], the same skip with L⁺, and if CollisionFree[x, y_min]: x joins T⁻ by (x, y_min).
+Ties: line 6 goes forward, line 9 (either side) and y_min go to the lowest node index, line 8
+keeps the earlier meeting and, within one H_new, the lowest index.
 
 Why the best path is the Near graph's shortest path without obstacles (DPRM*'s cost). Let every
 CollisionFree be true, connections optimal (τ*), d⁺(x) the graph's shortest cost from x_init to
-x, d⁻(x) from x to X_goal, c_G = min_{X_goal} d⁺.
+x, d⁻(x) from x to X_goal, c_G = min_{X_goal} d⁺, and P = (p₀ = x_init, …, p_k ∈ X_goal) a
+shortest path. "Closed" means expanded.
 (a) c* is a quasi-metric: c*[x, y] ≤ c*[x, w] + c*[w, y] (π*[x, w] then π*[w, y] is a trajectory
     from x to y, and c* is the least cost of all of them), and (x, y) is an edge iff
     c*[x, y] < r (Near sets are exact; the start has no in-edges and the goal centre no
-    out-edges, which no path uses). The cost of any path from x to y is ≥ c*[x, y].
-(b) Every node joins T⁺ at Cost⁺ = d⁺ (DFMT* is exact without obstacles). Induction: x joins
-    while z is expanded; let P be a shortest path to x and u its last node outside W⁺ (as the
-    expansion starts). u is not closed (nothing fails a check, so a closed node's Near⁺ is out
-    of W⁺), so u ∈ H⁺, and by (a) d⁺(x) ≥ Cost⁺[u] + c*[u, x]. If c*[u, x] < r, u ∈ Y_near and
-    Cost⁺[x] ≤ d⁺(x); otherwise d⁺(x) ≥ Cost⁺[u] + r ≥ Cost⁺[z] + r > Cost⁺[z] + c*[z, x] ≥
-    Cost⁺[x] (z ∈ Y_near, Cost⁺[z] ≤ Cost⁺[u] by line 9), a contradiction. Cost⁺[x] ≥ d⁺(x) as
-    it is a path's cost. Expand₋ is Algorithm 1 on the transpose, where (a) holds read
-    backwards, with X_goal as one root: Cost⁻ = d⁻.
-(c) At Stop, μ = c_G. Let P = (p₀ = x_init, …, p_k ∈ X_goal) be a shortest path, p_a its first
-    node not closed (expanded) in T⁺ and p_b its last node not closed in T⁻. A closed node's
-    Near⁺ is in T⁺, so p_a ∈ H⁺ and Cost⁺[p_a] ≥ Cost⁺[z⁺]; likewise p_b ∈ H⁻. If a ≤ b,
-    c_G = d⁺(p_a) + c(P[a..b]) + d⁻(p_b) ≥ Cost⁺[z⁺] + Cost⁻[z⁻] ≥ μ. Otherwise (this includes an
-    empty H) some p_i is in both trees, line 8 saw it when it joined the second, and
-    μ ≤ d⁺(p_i) + d⁻(p_i) = c_G. μ is the cost of a path of the graph, so μ = c_G. ∎
+    out-edges, which no path uses). So any path from x to y costs ≥ c*[x, y].
+(b) While μ > c_G, every p ∈ P joins T⁺ at Cost⁺ = d⁺(p) and T⁻ at Cost⁻ = d⁻(p), and line 7
+    skips none of them; by induction over the expansions. p_j joins T⁺ while some z is
+    expanded; let u be the last of p₀ … p_{j−1} outside W⁺ as it starts. u's successor on P is
+    in W⁺, so u is not closed (it would have joined when u was, checks never fail and P is
+    never skipped), so u ∈ H⁺ with Cost⁺[u] = d⁺(u), and by (a) d⁺(p_j) ≥ Cost⁺[u] + c*[u, p_j].
+    If c*[u, p_j] < r, u ∈ Y_near, so c_{p_j} ≤ d⁺(p_j); otherwise d⁺(p_j) ≥ Cost⁺[u] + r ≥
+    Cost⁺[z] + r > Cost⁺[z] + c*[z, p_j] ≥ c_{p_j} (z ∈ Y_near, Cost⁺[z] ≤ Cost⁺[u] by line 9).
+    c_{p_j} is a path's cost, so c_{p_j} = d⁺(p_j). Skip: L⁻(p_j) ≤ d⁻(p_j), since p_j ∈ T⁻ has
+    Cost⁻ = d⁻, and otherwise its first successor w on P in T⁻ (p_k is a root) is not closed
+    (as for u), so d⁻(p_j) ≥ Cost⁻[w] ≥ Cost⁻[z⁻]; hence c_{p_j} + L⁻(p_j) ≤ c_G < μ. Expand₋ is
+    Algorithm 1 on the transpose, where (a) holds read backwards, with X_goal as one root.
+(c) At Stop, μ = c_G. Suppose μ > c_G. Let p_a be P's first node not closed in T⁺ and p_b its
+    last node not closed in T⁻. By (b) p_a ∈ H⁺ (its predecessor is closed) with
+    Cost⁺[p_a] = d⁺(p_a) ≥ Cost⁺[z⁺], likewise p_b ∈ H⁻. If a ≤ b, c_G = d⁺(p_a) + c(P[a..b]) +
+    d⁻(p_b) ≥ Cost⁺[z⁺] + Cost⁻[z⁻] ≥ μ at Stop. Otherwise (an empty H included) some p_i is in
+    both trees, line 8 saw it when it joined the second, and μ ≤ d⁺(p_i) + d⁻(p_i) = c_G. Both
+    contradict μ > c_G, and μ is a path's cost, so μ = c_G. ∎
 Without the triangle inequality (a) this fails, for DFMT* as for BDFMT* (tests/planning show a
 graph where it does); for fixed τ, c(τ) is not a quasi-metric, so there neither is exact.
 
@@ -60,16 +67,19 @@ optimal path π with weak δ-clearance, whose connections and Near balls lie in 
 the Cost Algorithm 1 gives each waypoint by the cost of the traced path σ up to it, using only
 lines 4–19 on one tree and the clearance. That argument applies to T⁺ verbatim and to T⁻, which
 is Algorithm 1 for the time-reversed system x' = −Ax − Bu − c (linear affine, same cost, same D̃
-and r_N, its R⁺ is Σ's R⁻) rooted at X_goal: Cost⁻[x_k] ≤ c(σ[k..K]). Step (c) with σ in place of
-P (a closed waypoint's successor is in its tree on that event) gives μ ≤ c(σ) ≤ (1+ε)c(π) at
-Stop. So the best-path variant keeps the theorem's statement and rate (the backward event at
-most doubles the failure probability). With obstacles near the trees, as in DFMT*, μ can exceed
-c_G: Stop certifies the bound against every traced path, not against every graph path. The
-first-connection variant keeps only that a path is found on that event, not the cost bound.
+and r_N, its R⁺ is Σ's R⁻) rooted at X_goal: Cost⁻[x_k] ≤ c(σ[k..K]). Steps (b) and (c) with
+σ's waypoints in place of P's nodes (a closed waypoint's successor joins its tree on that event,
+unless skipped, and a skip of x_k means μ ≤ c_{x_k} + L⁻(x_k) ≤ c(σ[0..k]) + c(σ[k..K])) give
+μ ≤ c(σ) ≤ (1+ε)c(π) at Stop. So the best-path variant keeps the theorem's statement and rate
+(the backward event at most doubles the failure probability). With obstacles near the trees, as
+in DFMT*, μ can exceed c_G: Stop certifies the bound against every traced path, not against
+every graph path. The first-connection variant keeps only that a path is found on that event,
+not the cost bound.
 
 The main loop reads against the lines above; line 7's batched, memoised and look-ahead checked
-expansion is dfmt.py's (`_Wavefront`, the same helpers for both sides). Only the nodes that
-join a tree can create a meeting (line 8), so μ costs O(|H_new|) per step.
+expansion is dfmt.py's (`_Wavefront`, the same helpers for both sides; the skip also filters
+the look-ahead). Only the nodes that join a tree can create a meeting (line 8), so μ costs
+O(|H_new|) per step.
 """
 
 from __future__ import annotations

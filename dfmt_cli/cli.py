@@ -142,7 +142,8 @@ def bench_command(
     runs: int = typer.Option(50, help="Independent solves per (variant, N)."),
     variants: str = typer.Option("dfmt-opt,dfmt-fixed,dprm-opt,dprm-fixed",
                                  help="Comma-separated: dfmt-opt, dfmt-fixed, dprm-opt, "
-                                      "dprm-fixed, bdfmt-opt, bdfmt-fixed."),
+                                      "dprm-fixed, bdfmt-opt, bdfmt-fixed, bdfmt-first-opt, "
+                                      "bdfmt-first-fixed."),
     cache: bool = typer.Option(False, "--cache/--no-cache",
                                help="Also run every variant with a neighbour cache (built "
                                     "before timing; build time reported separately)."),

@@ -13,7 +13,8 @@ from .monte_carlo import label
 
 _STYLES = {"dfmt-opt": ("tab:blue", "o"), "dfmt-fixed": ("tab:orange", "s"),
            "dprm-opt": ("tab:green", "^"), "dprm-fixed": ("tab:red", "D"),
-           "bdfmt-opt": ("tab:purple", "v"), "bdfmt-fixed": ("tab:brown", "P")}
+           "bdfmt-opt": ("tab:purple", "v"), "bdfmt-fixed": ("tab:brown", "P"),
+           "bdfmt-first-opt": ("tab:pink", "<"), "bdfmt-first-fixed": ("tab:olive", ">")}
 
 
 def _style(variant: str) -> dict:

@@ -33,9 +33,14 @@ from ..world.problem import Problem
 from ..world.settings import ALGORITHMS, CONNECTIONS
 from .memory import peak_rss_mb, reset_peak
 
-# Every (algorithm, connection) pair of the settings is a variant: "dfmt-opt", "dprm-fixed", …
+# Every (algorithm, connection) pair of the settings is a variant: "dfmt-opt", "dprm-fixed", …;
+# BDFMT*'s first-connection variants ("bdfmt-first-opt", …) fix its termination setting, so one
+# bench compares both of its variants on the same samples.
 _SHORT = {"optimal": "opt", "fixed": "fixed"}
 VARIANTS = {f"{a}-{_SHORT[c]}": (a, c) for a in ALGORITHMS for c in CONNECTIONS}
+VARIANT_SETTINGS = {f"bdfmt-first-{_SHORT[c]}": {"termination": "first"} for c in CONNECTIONS}
+VARIANTS.update({name: ("bdfmt", c) for name, c in zip(VARIANT_SETTINGS, CONNECTIONS,
+                                                       strict=True)})
 QUICK = {"samples": (300, 600), "runs": 3}
 PHASES = ("sampling", "cost_threshold", "neighbours", "cache_load", "collision_checks",
           "search", "verification")
@@ -51,9 +56,12 @@ RUN_COLUMNS = ["variant", "algorithm", "termination", "connection", "cache", "N"
 
 def label(variant: str) -> str:
     """How a bench variant is named in tables and figures: "DFMT* τ* (cache)"."""
-    algorithm, connection = VARIANTS[variant.removesuffix("+cache")]
+    base = variant.removesuffix("+cache")
+    algorithm, connection = VARIANTS[base]
+    planner, _, local = variant_label(algorithm, connection).partition(", ")
+    first = " first connection" if base in VARIANT_SETTINGS else ""
     cached = " (cache)" if variant.endswith("+cache") else ""
-    return variant_label(algorithm, connection) + cached
+    return f"{planner}{first}, {local}{cached}"
 
 
 @dataclass(frozen=True)
@@ -87,11 +95,15 @@ class BenchConfig:
         return self.samples
 
     def jobs(self) -> list[Job]:
+        """Every (variant, N, cache, run). The variants of one (N, cache, run) follow one
+        another, so paired solves run back to back: a slow spell of a shared machine slows
+        every variant of a pair alike."""
+        sizes = {v: self.sizes(v) for v in self.variants}
         out = []
-        for variant in self.variants:
-            for N in self.sizes(variant):
-                for cache in ((False, True) if self.cache else (False,)):
-                    for run in range(self.runs):
+        for N in dict.fromkeys(N for v in self.variants for N in sizes[v]):
+            for cache in ((False, True) if self.cache else (False,)):
+                for run in range(self.runs):
+                    for variant in (v for v in self.variants if N in sizes[v]):
                         out.append(Job(len(out), variant, cache, N, run, self.seed + run))
         return out
 
@@ -133,7 +145,7 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
     t0 = time.perf_counter()
     try:
         prob = problem.with_planner(algorithm=algorithm, connection=connection, samples=job.N,
-                                    seed=job.seed)
+                                    seed=job.seed, **VARIANT_SETTINGS.get(job.variant, {}))
         if algorithm == "bdfmt":
             row["termination"] = prob.planner.termination
         roadmap = None

@@ -26,7 +26,7 @@ def bench(out: Path, *extra: str) -> Path:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("bench")
-    best = bench(tmp / "best", "--variants", "dfmt-opt,bdfmt-opt,dprm-opt")
+    best = bench(tmp / "best", "--variants", "dfmt-opt,bdfmt-opt,dprm-opt,bdfmt-first-opt")
     first = bench(tmp / "first", "--variants", "bdfmt-opt", "--termination", "first")
     return best, first
 
@@ -35,9 +35,15 @@ def test_bench_rows_of_the_bidirectional_variant(runs):
     best, first = runs
     with best.open() as fh:
         rows = list(csv.DictReader(fh))
-    assert {r["variant"] for r in rows} == {"dfmt-opt", "bdfmt-opt", "dprm-opt"}
+    assert {r["variant"] for r in rows} == {"dfmt-opt", "bdfmt-opt", "dprm-opt",
+                                            "bdfmt-first-opt"}
+    # paired solves run back to back: each (N, run) lists its variants together
+    assert [r["variant"] for r in rows[:4]] == ["dfmt-opt", "bdfmt-opt", "dprm-opt",
+                                                "bdfmt-first-opt"]
+    assert len({(r["N"], r["seed"]) for r in rows[:4]}) == 1
     for r in rows:
-        assert r["termination"] == ("best" if r["algorithm"] == "bdfmt" else "")
+        expected = {"bdfmt-opt": "best", "bdfmt-first-opt": "first"}.get(r["variant"], "")
+        assert r["termination"] == expected
         assert int(r["collision_edges_checked"]) >= int(r["collision_checks"]) > 0
         assert int(r["tree_size"]) > 1
     with first.open() as fh:

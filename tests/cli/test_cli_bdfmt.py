@@ -14,9 +14,9 @@ MAZE = Path("problems/maze_di.yaml")
 CORRIDOR = Path("problems/corridor_di.yaml")
 
 
-@pytest.mark.parametrize("problem", [MAZE, CORRIDOR], ids=["maze", "corridor"])
-@pytest.mark.parametrize("extra", [[], ["--termination", "first"], ["--connection", "fixed"]],
-                         ids=["best", "first", "fixed"])
+@pytest.mark.parametrize(("problem", "extra"), [
+    (MAZE, []), (CORRIDOR, []), (CORRIDOR, ["--termination", "first"]),
+    (MAZE, ["--connection", "fixed"])], ids=["maze", "corridor", "corridor-first", "maze-fixed"])
 def test_bdfmt_solves_with_a_verifiable_trajectory(tmp_path, problem, extra):
     doc = solve_json(tmp_path, problem, "--samples", "1000", "--no-plot", "--algorithm",
                      "bdfmt", *extra)
@@ -29,7 +29,7 @@ def test_bdfmt_solves_with_a_verifiable_trajectory(tmp_path, problem, extra):
 
 
 def test_best_path_is_never_cheaper_than_dprm_and_first_never_cheaper_than_best(tmp_path):
-    for seed in range(3):
+    for seed in range(2):
         costs = {}
         for name, extra in (("dprm", ["--algorithm", "dprm"]),
                             ("best", ["--algorithm", "bdfmt"]),

@@ -53,7 +53,7 @@ def literal_bdfmt(graph, start, goal, blocked, first=False):
             Y = [(S["cost"][y] + c, y) for y, c in (into(x) if forward else out(x))
                  if y in S["H"]]
             best, y_min = min(Y)
-            if best + other["cost"].get(x, top(other)) >= mu:
+            if mu < INF and best + other["cost"].get(x, top(other)) >= mu:
                 continue  # line 7: no meeting through x can beat μ
             edge = (y_min, x) if forward else (x, y_min)
             asked.add(edge)
@@ -142,6 +142,30 @@ def test_bdfmt_equals_its_literal_pseudocode(seed, lookahead, ties, termination)
         assert plan.cost == pytest.approx(cost, rel=1e-12)
         check_plan_against_graph(plan, graph, goal)
         assert plan.cost >= dijkstra_cost(graph, 0, goal, blocked) * (1 - 1e-12)
+
+
+def test_bdfmt_solves_whenever_dfmt_does():
+    """Before the first meeting nothing is skipped, so the forward tree grows as DFMT*'s does
+    and reaches the goal node DFMT* pops, a root of the backward tree. Small dense graphs with
+    many blocked edges exhaust one tree early (a skip rule applied then loses such paths)."""
+    solved = 0
+    for seed in range(6000):
+        rng = np.random.default_rng(seed)
+        mask = rng.random((7, 7)) < 0.35
+        np.fill_diagonal(mask, False)
+        src, dst = np.nonzero(mask)
+        cost = rng.integers(1, 6, src.size).astype(float)
+        graph = NeighbourGraph.from_pairs(7, PairSet(src, dst, cost, cost))
+        blocked = {(int(a), int(b)) for a, b, k in
+                   zip(src, dst, rng.random(src.size) < 0.4, strict=True) if k}
+        goal = np.zeros(7, dtype=bool)
+        goal[rng.choice(np.arange(1, 7), 2, replace=False)] = True
+        check = checker_for(graph, blocked, [])
+        if dfmt(graph, 0, goal, check).solved:
+            solved += 1
+            for termination in ("best", "first"):
+                assert bdfmt(graph, 0, goal, check, termination=termination).solved, seed
+    assert solved > 1000
 
 
 def quasi_metric_graph(seed, N=160, ties=False):

@@ -27,9 +27,11 @@ default is the best path; `termination="first"` stops at the first meeting.
 Expand₊(z, μ) is Algorithm 1, lines 4–15, on T⁺, W⁺, H⁺, except that an x ∈ X_near whose
 c_x = Cost⁺[y_min] + c*[y_min, x] has c_x + L⁻(x) ≥ μ is skipped (neither checked nor connected;
 it stays in W⁺), with L⁻(x) = Cost⁻[x] if x ∈ T⁻ and Cost⁻[z⁻] otherwise: no meeting through x
-could beat μ. Expand₋(z, μ) is the same on the transposed graph: X_near ← Near⁻[V∖{z}, z, r] ∩
-W⁻; for x ∈ X_near: Y_near ← Near⁺[V∖{x}, x, r] ∩ H⁻, y_min ← argmin_{y ∈ Y_near} c*[x, y] +
-Cost⁻[y], the same skip with L⁺, and if CollisionFree[x, y_min]: x joins T⁻ by (x, y_min).
+could beat μ (nothing is skipped while μ = ∞, so without a meeting T⁺ grows exactly as DFMT*'s
+tree and BDFMT* solves whenever DFMT* does). Expand₋(z, μ) is the same on the transposed graph:
+X_near ← Near⁻[V∖{z}, z, r] ∩ W⁻; for x ∈ X_near: Y_near ← Near⁺[V∖{x}, x, r] ∩ H⁻, y_min ←
+argmin_{y ∈ Y_near} c*[x, y] + Cost⁻[y], the same skip with L⁺, and if CollisionFree[x, y_min]:
+x joins T⁻ by (x, y_min).
 Ties: line 6 goes forward, line 9 (either side) and y_min go to the lowest node index, line 8
 keeps the earlier meeting and, within one H_new, the lowest index.
 
@@ -166,17 +168,17 @@ class _Side:
         x_near = near[W[near]]  # Algorithm 1, line 5: X_near ← Near(z) ∩ W
         new = x_near[:0]
         if x_near.size:  # Algorithm 1, lines 6–14, for every x ∈ X_near at once (dfmt.py)
-            y_min, cost, edge = H.best_parents(x_near)  # lines 7–8
-            keep = useful(x_near, cost)  # line 7: skip x that cannot beat μ
+            y_min, cost, edge = H.best_parents(x_near)  # Algorithm 1, lines 7–8
+            keep = useful(x_near, cost)  # BDFMT* line 7: skip the x that cannot beat μ
             x_near, y_min, cost, edge = x_near[keep], y_min[keep], cost[keep], edge[keep]
-            free = checks.free(self._ids(edge), lambda: [  # line 9
+            free = checks.free(self._ids(edge), lambda: [  # Algorithm 1, line 9
                 self._ids(e) for e in H.guesses(lookahead, W, x_near, useful)])
             new = x_near[free]
             self.tree.connect(new, y_min[free], cost[free], edge[free], self.graph)  # line 10
-            H.add(new, cost[free])  # line 11
-            W[new] = False  # line 12
+            H.add(new, cost[free])  # Algorithm 1, line 11
+            W[new] = False  # Algorithm 1, line 12
         H.remove(z, near)  # Algorithm 1, line 15: H ← (H ∪ H_new) \ {z}
-        self.z = None if H.empty() else H.pop_min()  # line 9 (Algorithm 1, lines 16 and 19)
+        self.z = None if H.empty() else H.pop_min()  # BDFMT* line 9 (Algorithm 1, 16 and 19)
         return new
 
 
@@ -200,7 +202,11 @@ class _Meeting:
     def useful(self, other: _Side, xs: NDArray, cost: NDArray) -> NDArray:
         """Line 7's rule, for nodes xs about to join one tree at Cost `cost`: a meeting through
         x costs at least cost + Cost[x] in the other tree if x is in it, cost + that tree's
-        minimum Cost[z] otherwise; keep the x for which that bound is below μ."""
+        minimum Cost[z] otherwise; keep the x for which that bound is below μ. Before the first
+        meeting nothing is skipped: with the other side exhausted its minimum is ∞, yet its
+        tree may still be met."""
+        if self.node < 0:
+            return np.ones(xs.size, dtype=bool)
         there = other.tree.cost[xs]
         return cost + np.where(np.isfinite(there), there, other.top) < self.mu
 

@@ -13,7 +13,7 @@ The library API (usable without the CLI; README, "Python API"):
       ControlBounds                      actuator limits, checked along every edge
     load_problem, problem_from_dict      problems from files or plain data, validated
     PlannerConfig                        the planner settings
-    solve, SolveResult                   plan (DFMT* or DPRM*)
+    solve, SolveResult                   plan (DFMT*, DPRM* or the bidirectional BDFMT*)
     write_outputs                        trajectory.json, plot.png and timeseries.png
     read_trajectory, resample            a trajectory.json back, and as a fixed-step table
     verify_trajectory                    the independent re-check of a trajectory.json

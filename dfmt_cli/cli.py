@@ -74,7 +74,7 @@ def solve_command(
     max_memory: str | None = MAX_MEMORY,
     *, overrides: dict[str, Any],
 ) -> None:
-    """Plan a trajectory with DFMT* or DPRM*; write trajectory.json, plot.png and
+    """Plan a trajectory with DFMT*, DPRM* or BDFMT*; write trajectory.json, plot.png and
     timeseries.png.
 
     Every planner setting of the problem file can be overridden here. The result directory is
@@ -166,7 +166,8 @@ def bench_command(
     runs: int = typer.Option(50, help="Independent solves per (variant, N)."),
     variants: str = typer.Option("dfmt-opt,dfmt-fixed,dprm-opt,dprm-fixed",
                                  help="Comma-separated: dfmt-opt, dfmt-fixed, dprm-opt, "
-                                      "dprm-fixed."),
+                                      "dprm-fixed, bdfmt-opt, bdfmt-fixed, bdfmt-first-opt, "
+                                      "bdfmt-first-fixed."),
     cache: bool = typer.Option(False, "--cache/--no-cache",
                                help="Also run every variant with a neighbour cache (built "
                                     "before timing; build time reported separately)."),
@@ -188,7 +189,7 @@ def bench_command(
     max_memory: str | None = MAX_MEMORY,
     *, overrides: dict[str, Any],
 ) -> None:
-    """Monte Carlo comparison of DFMT*/DPRM* variants: cost vs time, success rate vs N.
+    """Monte Carlo comparison of DFMT*/DPRM*/BDFMT* variants: cost vs time, success vs N.
 
     Writes runs.csv (one row per solve), summary.csv/summary.json (per variant and N),
     caches.csv (cache builds), cost_vs_time.png, success_vs_n.png and cost_vs_n.png. The

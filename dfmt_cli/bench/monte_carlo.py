@@ -34,27 +34,38 @@ from ..world.problem import Problem
 from ..world.settings import ALGORITHMS, CONNECTIONS
 from .memory import peak_rss_mb, reset_peak
 
-# Every (algorithm, connection) pair of the settings is a variant: "dfmt-opt", "dprm-fixed", …
+# Every (algorithm, connection) pair of the settings is a variant: "dfmt-opt", "dprm-fixed", …;
+# BDFMT*'s first-connection variants ("bdfmt-first-opt", …) fix its termination setting, so one
+# bench compares both of its variants on the same samples.
 _SHORT = {"optimal": "opt", "fixed": "fixed"}
 VARIANTS = {f"{a}-{_SHORT[c]}": (a, c) for a in ALGORITHMS for c in CONNECTIONS}
+VARIANT_SETTINGS = {f"bdfmt-first-{_SHORT[c]}": {"termination": "first"} for c in CONNECTIONS}
+VARIANTS.update({name: ("bdfmt", c) for name, c in zip(VARIANT_SETTINGS, CONNECTIONS,
+                                                       strict=True)})
 QUICK = {"samples": (300, 600), "runs": 3}
 # Caches of a bench live in <output folder>/.bench-caches-<random>/, removed when the bench
 # ends however it ends; a folder left by a killed run is removed by the next run (report.py).
 CACHE_DIR_PREFIX = ".bench-caches-"
 PHASES = ("sampling", "cost_threshold", "neighbours", "cache_load", "collision_checks",
           "search", "verification")
-RUN_COLUMNS = ["variant", "algorithm", "connection", "cache", "N", "run", "seed",
+# termination: bdfmt's setting (blank for the other planners); collision_edges_checked counts
+# the edges CollisionFree rolled out, look-ahead guesses included (collision_checks: those the
+# search asked about)
+RUN_COLUMNS = ["variant", "algorithm", "termination", "connection", "cache", "N", "run", "seed",
                "samples_used", "cost_threshold", "cost_threshold_mode", "success", "cost",
                "duration", "control_energy", "time_total", *(f"time_{p}" for p in PHASES),
-               "cost_evaluations", "collision_checks", "nodes_expanded", "peak_memory_mb",
-               "workers", "threads", "error"]
+               "cost_evaluations", "collision_checks", "collision_edges_checked",
+               "nodes_expanded", "tree_size", "peak_memory_mb", "workers", "threads", "error"]
 
 
 def label(variant: str) -> str:
     """How a bench variant is named in tables and figures: "DFMT* τ* (cache)"."""
-    algorithm, connection = VARIANTS[variant.removesuffix("+cache")]
+    base = variant.removesuffix("+cache")
+    algorithm, connection = VARIANTS[base]
+    planner, _, local = variant_label(algorithm, connection).partition(", ")
+    first = " first connection" if base in VARIANT_SETTINGS else ""
     cached = " (cache)" if variant.endswith("+cache") else ""
-    return variant_label(algorithm, connection) + cached
+    return f"{planner}{first}, {local}{cached}"
 
 
 @dataclass(frozen=True)
@@ -88,11 +99,15 @@ class BenchConfig:
         return self.samples
 
     def jobs(self) -> list[Job]:
+        """Every (variant, N, cache, run). The variants of one (N, cache, run) follow one
+        another, so paired solves run back to back: a slow spell of a shared machine slows
+        every variant of a pair alike."""
+        sizes = {v: self.sizes(v) for v in self.variants}
         out = []
-        for variant in self.variants:
-            for N in self.sizes(variant):
-                for cache in ((False, True) if self.cache else (False,)):
-                    for run in range(self.runs):
+        for N in dict.fromkeys(N for v in self.variants for N in sizes[v]):
+            for cache in ((False, True) if self.cache else (False,)):
+                for run in range(self.runs):
+                    for variant in (v for v in self.variants if N in sizes[v]):
                         out.append(Job(len(out), variant, cache, N, run, self.seed + run))
         return out
 
@@ -134,7 +149,9 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
     t0 = time.perf_counter()
     try:
         prob = problem.with_planner(algorithm=algorithm, connection=connection, samples=job.N,
-                                    seed=job.seed)
+                                    seed=job.seed, **VARIANT_SETTINGS.get(job.variant, {}))
+        if algorithm == "bdfmt":
+            row["termination"] = prob.planner.termination
         roadmap = None
         if job.cache:
             roadmap = roadmap_from_cache(prob, load_cache(Path(job.cache_path)))
@@ -147,7 +164,9 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
                    cost_threshold_mode=result.roadmap.threshold.mode, success=result.solved,
                    cost_evaluations=result.counts["cost_evaluations"],
                    collision_checks=result.counts["collision_checks"],
-                   nodes_expanded=result.counts["nodes_expanded"])
+                   collision_edges_checked=result.counts["collision_edges_checked"],
+                   nodes_expanded=result.counts["nodes_expanded"],
+                   tree_size=result.counts["tree_size"])
         if result.solved:
             traj = result.trajectory
             row.update(cost=traj.cost, duration=traj.duration,

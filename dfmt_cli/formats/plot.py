@@ -37,6 +37,9 @@ from ..world.problem import BallGoal, Problem
 _TREE_STEPS = 12
 _MAX_TREE_EDGES = 40_000
 _FILL = dict(facecolor="0.35", edgecolor="0.1", linewidth=0.8, zorder=2)
+_BACKWARD = "tab:orange"  # BDFMT*'s backward tree
+# the forward tree's and the backward tree's edges, each (E, steps + 1, n)
+Curves = tuple[np.ndarray, np.ndarray]
 _OUTLINE = dict(facecolor=(0.35, 0.35, 0.35, 0.12), edgecolor="0.15", linewidth=1.0, zorder=2)
 
 
@@ -46,15 +49,21 @@ def label(system: System, i: int) -> str:
     return f"{system.state_names[i]} [{unit}]" if unit else system.state_names[i]
 
 
-def tree_curves(result: SolveResult) -> np.ndarray:
-    """Every tree edge as a polyline in the full state: (E, steps + 1, n)."""
+def tree_curves(result: SolveResult, backward: bool = False) -> np.ndarray:
+    """Every tree edge (parent → child), or every edge of BDFMT*'s backward tree (node → its
+    successor towards the goal region), as a polyline in the full state: (E, steps + 1, n)."""
     plan, nodes = result.plan, result.roadmap.nodes
-    child = np.flatnonzero(plan.parent >= 0)[:_MAX_TREE_EDGES]
+    if backward and plan.backward is None:
+        return np.zeros((0, _TREE_STEPS + 1, nodes.shape[1]))
+    parent, tau, cost = ((plan.backward.parent, plan.backward.edge_tau, plan.backward.edge_cost)
+                         if backward else (plan.parent, plan.tree_tau, plan.tree_cost))
+    child = np.flatnonzero(parent >= 0)[:_MAX_TREE_EDGES]
     if child.size == 0:
         return np.zeros((0, _TREE_STEPS + 1, nodes.shape[1]))
-    conns = Connections(nodes[plan.parent[child]], nodes[child], plan.tree_tau[child],
-                        plan.tree_cost[child])
-    return rollout(result.problem.system, conns, _TREE_STEPS)
+    ends = (nodes[child], nodes[parent[child]]) if backward else (nodes[parent[child]],
+                                                                   nodes[child])
+    return rollout(result.problem.system, Connections(*ends, tau[child], cost[child]),
+                   _TREE_STEPS)
 
 
 def title(result: SolveResult, width: int) -> str:
@@ -65,7 +74,9 @@ def title(result: SolveResult, width: int) -> str:
     text = (f"{p.name}: {variant_label(cfg.algorithm, cfg.connection, cfg.tau)}, "
             f"N = {result.counts['samples']}, "
             f"{result.roadmap.threshold.describe().split(' (')[0]}, {status}. "
-            f"Tree: {result.plan.tree_size} nodes (grey: true edge trajectories).")
+            + (f"Trees: {result.plan.tree_size} nodes (true edge trajectories)."
+               if result.plan.backward is not None
+               else f"Tree: {result.plan.tree_size} nodes (grey: true edge trajectories)."))
     return "\n".join(textwrap.wrap(text, width))
 
 
@@ -107,10 +118,11 @@ def _goal(ax, p: Problem, idx: list[int]) -> None:
         ax.add_patch(Rectangle(lo, hi[0] - lo[0], hi[1] - lo[1], **style))
 
 
-def draw_plane(ax, result: SolveResult, idx: list[int], curves: np.ndarray, solution,
+def draw_plane(ax, result: SolveResult, idx: list[int], curves: Curves, solution,
                obstacles: str) -> None:
     """One 2-D panel over the state coordinates idx = [i, j]: obstacles ('fill', 'outline'
-    or 'bands'), tree, solution with velocity arrows, start, goal, closest node."""
+    or 'bands'), the trees (forward, backward), solution with velocity arrows, start, goal,
+    closest node."""
     p = result.problem
     pos = list(p.workspace.position_indices)
     if obstacles == "bands":
@@ -118,9 +130,13 @@ def draw_plane(ax, result: SolveResult, idx: list[int], curves: np.ndarray, solu
     else:
         axes = (pos.index(idx[0]), pos.index(idx[1]))
         _obstacles_2d(ax, p.workspace.obstacles, axes, _FILL if obstacles == "fill" else _OUTLINE)
-    if curves.shape[0]:
-        ax.add_collection(LineCollection(curves[:, :, idx], colors="0.6", linewidths=0.35,
+    forward, backward = curves
+    if forward.shape[0]:
+        ax.add_collection(LineCollection(forward[:, :, idx], colors="0.6", linewidths=0.35,
                                          alpha=0.7, zorder=1))
+    if backward.shape[0]:
+        ax.add_collection(LineCollection(backward[:, :, idx], colors=_BACKWARD, linewidths=0.35,
+                                         alpha=0.6, zorder=1))
     if solution is not None:
         x, wp, wv = solution
         ax.plot(x[:, idx[0]], x[:, idx[1]], color="tab:blue", linewidth=2.2, zorder=4)
@@ -145,7 +161,11 @@ def draw_plane(ax, result: SolveResult, idx: list[int], curves: np.ndarray, solu
 
 def legend_handles(result: SolveResult, phase: bool) -> list[Line2D]:
     """What the panels show, for one legend below them all."""
-    handles = [Line2D([], [], color="0.6", lw=1, label="tree edges (true trajectories)"),
+    two_trees = result.plan.backward is not None
+    handles = [Line2D([], [], color="0.6", lw=1, label="forward tree (true trajectories)"
+                      if two_trees else "tree edges (true trajectories)"),
+               *([Line2D([], [], color=_BACKWARD, lw=1,
+                         label="backward tree (to the goal region)")] if two_trees else []),
                Line2D([], [], marker="s", color="tab:green", ls="", markersize=8,
                       label="start"),
                Line2D([], [], color="tab:red", lw=2,
@@ -181,7 +201,7 @@ def figure(result: SolveResult) -> Figure:
     """plot.png's figure for a solve result (module docstring)."""
     p = result.problem
     pos = list(p.workspace.position_indices)
-    curves = tree_curves(result)
+    curves = (tree_curves(result), tree_curves(result, backward=True))
     solution = _solution(result)
     d = len(pos)
     if d == 3:

@@ -10,7 +10,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 from ..planning.solver import SolveResult
 from ..world.geometry import Ball, Box
 from ..world.problem import BallGoal
-from .plot import draw_plane, label
+from .plot import Curves, draw_plane, label
 
 # The corners of the unit cube and its six faces (indices into the corners).
 _CORNERS = np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], dtype=float)
@@ -30,7 +30,7 @@ def _sphere(center: np.ndarray, radius: float, k: int = 18) -> tuple[np.ndarray,
             np.sin(v), center[2] + radius * np.cos(v))
 
 
-def draw_3d(ax, result: SolveResult, curves: np.ndarray, solution) -> None:
+def draw_3d(ax, result: SolveResult, curves: Curves, solution) -> None:
     """The 3-D view: obstacles translucent, tree, path, start, goal, closest node."""
     p = result.problem
     pos = list(p.workspace.position_indices)
@@ -42,9 +42,10 @@ def draw_3d(ax, result: SolveResult, curves: np.ndarray, solution) -> None:
     for o in p.workspace.obstacles:
         if isinstance(o, Ball):
             ax.plot_surface(*_sphere(o.center, o.radius), color="0.4", alpha=0.2, linewidth=0)
-    if curves.shape[0]:
-        ax.add_collection3d(Line3DCollection(curves[:, :, pos], colors="0.55", linewidths=0.3,
-                                             alpha=0.5))
+    for tree, colour in zip(curves, ("0.55", "tab:orange"), strict=True):
+        if tree.shape[0]:
+            ax.add_collection3d(Line3DCollection(tree[:, :, pos], colors=colour, linewidths=0.3,
+                                                 alpha=0.5))
     if solution is not None:
         x, wp, _ = solution
         ax.plot(*x[:, pos].T, color="tab:blue", linewidth=2.4)
@@ -72,7 +73,7 @@ def draw_3d(ax, result: SolveResult, curves: np.ndarray, solution) -> None:
     ax.set_title("3-D view (obstacles translucent)", fontsize=9)
 
 
-def figure_3d(result: SolveResult, curves: np.ndarray, solution) -> Figure:
+def figure_3d(result: SolveResult, curves: Curves, solution) -> Figure:
     """Four panels: the 3-D view, then the x–y (from above), x–z and y–z projections."""
     pos = list(result.problem.workspace.position_indices)
     fig = Figure(figsize=(13, 12.4), layout="constrained")

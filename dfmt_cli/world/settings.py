@@ -20,7 +20,8 @@ from ..errors import DfmtError
 from ..values import choice, integer, is_number, kind, mapping, non_negative, positive
 from ..values import suggest as _suggest
 
-ALGORITHMS = ("dfmt", "dprm")
+ALGORITHMS = ("dfmt", "dprm", "bdfmt")
+TERMINATIONS = ("best", "first")  # when bdfmt stops
 CONNECTIONS = ("optimal", "fixed")
 SAMPLERS = ("uniform", "halton")
 SOLVE, CACHE, BENCH = "solve", "cache build", "bench"
@@ -182,7 +183,14 @@ class PlannerConfig:
     """
 
     algorithm: str = setting(
-        "dfmt", None, "DFMT* or DPRM*", kind="", commands=(SOLVE,), choices=ALGORITHMS)
+        "dfmt", None, "DFMT*, DPRM* or BDFMT* (bidirectional DFMT*)", kind="",
+        commands=(SOLVE,), choices=ALGORITHMS)
+    termination: str = setting(
+        "best", None,
+        "when `bdfmt` stops: `best` returns the cheapest meeting of its forward and backward "
+        "trees once no cheaper one can exist (without obstacles the Near graph's shortest "
+        "path); `first` returns the first meeting (no cost guarantee). Ignored by `dfmt` and "
+        "`dprm`", kind="", commands=(SOLVE, BENCH), choices=TERMINATIONS)
     connection: str = setting(
         "optimal", None,
         "`optimal`: each edge uses its optimal arrival time τ*; `fixed`: every edge uses "

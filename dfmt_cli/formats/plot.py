@@ -210,7 +210,11 @@ def figure(result: SolveResult) -> Figure:
         fig = figure_3d(result, curves, solution)
         width = 130
     else:
-        fig = Figure(figsize=(8, 8.6), layout="constrained")  # no pyplot: no global state
+        # an equal-aspect workspace fills the axes: as tall as its shape asks (within 2:1 either
+        # way), plus about 1.6 in for the title and the legend
+        lo, hi = p.bounds.lower[pos], p.bounds.upper[pos]
+        aspect = 1.0 if d == 1 else min(max((hi[1] - lo[1]) / (hi[0] - lo[0]), 0.5), 2.0)
+        fig = Figure(figsize=(8, 7 * aspect + 1.6), layout="constrained")  # no pyplot state
         ax = fig.add_subplot()
         if d == 1:
             idx = [pos[0], phase_partner(p.system, pos[0])]

@@ -75,13 +75,15 @@ def run_case(case: SteeringCase, pairs: int, baseline_pairs: int, seed: int,
     s = case.system
     cost_fn = van_loan_cost_function(s.A, s.B, s.c, s.R)
     nb = min(baseline_pairs, pairs)
+
+    def baseline(i: int) -> float:
+        return minimize_scalar(cost_fn, bounds=(1e-3 * case.tau_max, case.tau_max),
+                               method="bounded", args=(x0[i], x1[i]),
+                               options={"xatol": 1e-10 * case.tau_max}).fun
+
+    baseline(0)  # scipy's first-call set-up is not a per-pair cost (like the tables above)
     t0 = time.perf_counter()
-    base = np.empty(nb)
-    for i in range(nb):
-        res = minimize_scalar(cost_fn, bounds=(1e-3 * case.tau_max, case.tau_max),
-                              method="bounded", args=(x0[i], x1[i]),
-                              options={"xatol": 1e-10 * case.tau_max})
-        base[i] = res.fun
+    base = np.array([baseline(i) for i in range(nb)])
     naive = nb / (time.perf_counter() - t0)
     gap = costs[:nb] - base
     method = "closed form" if case.system.double_integrator_dim else "grid + Newton"

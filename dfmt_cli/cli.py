@@ -56,9 +56,11 @@ MAX_MEMORY = typer.Option(None, "--max-memory", metavar="SIZE", show_default="wh
                           "can get", help="Refuse a run whose memory estimate exceeds SIZE (2G, "
                                           "800M, …).")
 
-
 OUT_DIRECTORY = typer.Option(None, "--out", "-o", help="Output directory.",
                              show_default="outputs/<problem name>")
+TIME_LIMITS = typer.Option(None, help="Comma-separated time budgets (s): every variant under "
+                           "each, and the self-tuning anytime solve.", show_default="none")
+K0S = typer.Option(None, "--k0s", help="Comma-separated k0 grid of the fixed-N solves.")
 
 
 @command(app, "solve", "dfmt solve problems/maze_di.yaml --samples 4000 --out outputs/maze_4000")
@@ -69,8 +71,7 @@ def solve_command(
     force: bool = FORCE,
     cache: Path | None = typer.Option(None, help="A neighbour cache from `dfmt cache build`.",
                                       show_default="none"),
-    plot: bool = typer.Option(True, "--plot/--no-plot", help="Write plot.png and "
-                                                             "timeseries.png."),
+    plot: bool = typer.Option(True, "--plot/--no-plot", help="Write plot.png and timeseries.png."),
     max_memory: str | None = MAX_MEMORY,
     *, overrides: dict[str, Any],
 ) -> None:
@@ -186,20 +187,22 @@ def bench_command(
         None, help="Also write the runs as an OMPL benchmark database (SQLite) for Planner "
                    "Arena.", show_default="none"),
     max_memory: str | None = MAX_MEMORY,
+    time_limits: str | None = TIME_LIMITS, k0s: str | None = K0S,
     *, overrides: dict[str, Any],
 ) -> None:
     """Monte Carlo comparison of DFMT*/DPRM* variants: cost vs time, success rate vs N.
 
     Writes runs.csv (one row per solve), summary.csv/summary.json (per variant and N),
-    caches.csv (cache builds), cost_vs_time.png, success_vs_n.png and cost_vs_n.png. The
-    planner settings given here apply to every variant.
+    caches.csv (cache builds), cost_vs_time.png, success_vs_n.png, cost_vs_n.png (and with
+    --time-limits budgets.csv, cost_vs_budget.png, success_vs_budget.png). The planner settings
+    given here apply to every variant.
     """
     with display.progress_display(description="building caches") as progress:
         outcome = commands.bench_file(
             problem, overrides, samples=samples, samples_fixed=samples_fixed, runs=runs,
             variants=variants, cache=cache, workers=workers, seed=seed, out=out, force=force,
             quick=quick, executor=executor, scheduler=scheduler, progress=progress,
-            planner_arena=planner_arena, max_memory=max_memory)
+            planner_arena=planner_arena, max_memory=max_memory, time_limits=time_limits, k0s=k0s)
     display.bench_summary(outcome)
     if outcome.crashed:
         raise typer.Exit(code=1)

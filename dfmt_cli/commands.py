@@ -19,7 +19,6 @@ from .limits import max_memory as memory_limit
 from .limits import require
 from .planning.budget import check_run
 from .planning.cache import NeighbourCache, build_cache
-from .planning.roadmap import roadmap_from_cache
 from .planning.solver import SolveResult, solve
 from .progress import Progress, silent
 from .world.problem import Problem
@@ -71,12 +70,10 @@ def solve_file(path: Path, overrides: Mapping[str, object], *, cache: Path | Non
     with exclusive(directory / LOCK_NAME, f"the result in {directory}"):
         remove_stale(paths)
         refuse_overwrite(paths, force)
-        roadmap = None
-        if cache is not None:
-            roadmap = roadmap_from_cache(problem, load_cache(cache, max_bytes=limit), progress,
-                                         max_memory=limit)
+        cached = load_cache(cache, max_bytes=limit) if cache is not None else None
         try:
-            result = solve(problem, roadmap=roadmap, progress=progress, max_memory=limit)
+            # with a time limit the budget starts here, once the inputs are read (solver.py)
+            result = solve(problem, cache=cached, progress=progress, max_memory=limit)
         except DfmtError as err:
             raise _in_file(path, err, overrides) from None
         # the whole command as the clock saw it: start-up, then up to writing the results
@@ -149,12 +146,16 @@ def bench_file(path: Path, overrides: Mapping[str, object], *, samples: str,
                executor: str, scheduler: str | None,
                on_result: Callable[[dict[str, Any]], None] | None = None,
                progress: Progress = silent, max_memory: str | None = None,
-               planner_arena: Path | None = None) -> Any:
+               planner_arena: Path | None = None, time_limits: str | None = None,
+               k0s: str | None = None) -> Any:
     """`dfmt bench`: the Monte Carlo comparison of the variants; returns the BenchOutcome.
     Every argument is checked before anything runs or is written: seeds, worker count (at most
     the number of solves and `MAX_WORKERS_PER_CORE` per core), and that `workers` solves of
     the largest N fit `max_memory` together. With `planner_arena`, the runs are also written
-    as an OMPL benchmark database (bench/planner_arena.py)."""
+    as an OMPL benchmark database (bench/planner_arena.py). `time_limits` (seconds, comma-
+    separated) runs every variant under each budget and adds the anytime solve
+    (bench/budgets.py); `k0s` is a grid of k0 for the fixed-N solves."""
+    from .bench.budgets import parse_floats
     from .bench.monte_carlo import (
         QUICK,
         VARIANTS,
@@ -179,7 +180,9 @@ def bench_file(path: Path, overrides: Mapping[str, object], *, samples: str,
     cfg = BenchConfig(
         samples=tuple(QUICK["samples"] if quick else parse_samples(samples)), runs=n_runs,
         variants=parse_variants(variants), cache=cache, workers=1, seed=seed,
-        samples_fixed=None if quick or samples_fixed is None else parse_samples(samples_fixed))
+        samples_fixed=None if quick or samples_fixed is None else parse_samples(samples_fixed),
+        k0s=(None,) if k0s is None else parse_floats(k0s, "--k0s"),
+        time_limits=None if time_limits is None else parse_floats(time_limits, "--time-limits"))
     jobs = len(cfg.jobs())
     cores = default_workers()
     if workers is not None and workers > jobs:
@@ -192,8 +195,10 @@ def bench_file(path: Path, overrides: Mapping[str, object], *, samples: str,
     for variant in cfg.variants:
         connection = VARIANTS[variant][1]
         for N in cfg.sizes(variant):
-            check_run(problem.with_planner(samples=N, connection=connection), N, limit,
-                      concurrent=local, what=f"a {variant} solve with N = {N:,} samples")
+            for k0 in cfg.k0s:
+                check_run(problem.with_planner(samples=N, connection=connection, k0=k0), N,
+                          limit, concurrent=local,
+                          what=f"a {variant} solve with N = {N:,} samples")
     directory = out if out is not None else default_output(problem.name, "bench")
     return run_bench(problem, cfg, directory, force=force, executor=executor,
                      scheduler=scheduler, on_result=on_result, progress=progress,

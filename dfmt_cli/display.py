@@ -131,7 +131,28 @@ def solve_record(result: Any, paths: list[Path]) -> dict[str, Any]:
         c = result.closest
         record["closest"] = {"state": c.state.tolist(), "distance_to_goal": c.distance}
         record["hints"] = result.hints()
+    if result.anytime is not None:
+        record["anytime"] = result.anytime.record()
+        record["history"] = [b.record() for b in result.history]
     return record
+
+
+def _anytime_rows(table: Any, result: Any) -> None:
+    """What a time-limited solve did: its batches, which one it returned, how it stopped."""
+    run = result.anytime
+    done = [b for b in run.history if b.role == "batch" and b.status != "abandoned"]
+    sizes = f"N = {done[0].N:,} … {done[-1].N:,}" if done else "none finished"
+    table.add_row("anytime", f"{len(done)} batches in {run.elapsed:.3f}s of the "
+                             f"{run.time_limit:g}s limit ({sizes}); stopped: "
+                             f"{escape(run.stopped)}")
+    for b in run.history:
+        found = "abandoned" if b.status == "abandoned" else (
+            f"{b.cost:.6g}" if b.cost is not None else "no path")
+        mark = "  ← returned" if run.returned is not None and run.history[run.returned] is b \
+            else ""
+        at = f" at {b.found_at:.3f}s" if b.found_at is not None else ""
+        table.add_row("", f"{b.role} {b.index + 1}: N = {b.N:,}, r = {b.r:.4g}: {found}{at}"
+                          f"{mark}")
 
 
 def solve_summary(result: Any, paths: list[Path]) -> None:
@@ -145,6 +166,8 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
                              f"N = {result.counts['samples']}, {cfg.sampler} samples, "
                              f"seed {cfg.seed}")
     table.add_row("threshold", result.roadmap.threshold.describe())
+    if result.anytime is not None:
+        _anytime_rows(table, result)
     if plan.solved:
         traj = result.trajectory
         table.add_row("status", "[green]solved[/]")
@@ -266,6 +289,7 @@ def bench_summary(outcome: Any) -> None:
     if not _show({"problem": outcome.problem, "directory": str(outcome.directory),
                   "rows": len(outcome.rows), "crashed": len(outcome.crashed),
                   "wall_seconds": outcome.wall_seconds, "summary": outcome.summary,
+                  "budgets": outcome.budgets,
                   "planner_arena": str(outcome.planner_arena) if outcome.planner_arena else None}):
         return
     table = Table(title=escape(f"{outcome.problem}: {cfg.runs} runs per (variant, N), "
@@ -280,12 +304,34 @@ def bench_summary(outcome: Any) -> None:
                       _pm(s["cost_mean"], s["cost_se"]), _pm(s["time_mean"], s["time_se"], 3),
                       f"{s['time_median']:.3f}", "" if np.isnan(build) else f"{build:.2f}")
     _emit(table)
+    if outcome.budgets:
+        _budget_table(outcome)
     for r in outcome.crashed[:5]:
         err_console.print(f"[red]crash[/] {r['variant']} N={r['N']} run {r['run']}: "
                           f"{escape(str(r['error']))}")
     arena = f"; Planner Arena database {outcome.planner_arena}" if outcome.planner_arena else ""
     _emit(escape(f"wrote {len(outcome.rows)} rows to {outcome.directory / 'runs.csv'}, "
                  f"summaries and figures in {outcome.directory}{arena}"))
+
+
+def _budget_table(outcome: Any) -> None:
+    """Per budget: the anytime solve next to the best fixed (N, k0) under the same budget."""
+    from .bench.budgets import comparison
+
+    table = Table(title="under a time budget: the anytime solve against the best fixed "
+                        "(N, k0) that succeeded in every run")
+    for col in ("variant", "budget s", "anytime success", "anytime cost", "N reached",
+                "best fixed (N, k0)", "its cost", "anytime − best"):
+        table.add_column(col, justify="left" if col == "variant" else "right")
+    for c in comparison(outcome.budgets):
+        a, b = c["anytime"], c["best"]
+        table.add_row(escape(c["variant"]), f"{c['budget']:g}",
+                      f"{a['successes']}/{a['runs']}", _pm(a["cost_mean"], a["cost_se"]),
+                      "" if np.isnan(a["N_mean"]) else f"{a['N_mean']:.0f}",
+                      f"{b['N']}, {b['k0'] or 'default'}" if b else "none",
+                      _pm(b["cost_mean"], b["cost_se"]) if b else "",
+                      "" if np.isnan(c["difference"]) else f"{c['difference']:+.3f}")
+    _emit(table)
 
 
 def bench_cache_summary(problem: Any, res: Any, big: Any) -> None:

@@ -46,14 +46,24 @@ RUN_COLUMNS = ["variant", "algorithm", "connection", "cache", "N", "run", "seed"
                "samples_used", "cost_threshold", "cost_threshold_mode", "success", "cost",
                "duration", "control_energy", "time_total", *(f"time_{p}" for p in PHASES),
                "cost_evaluations", "collision_checks", "nodes_expanded", "peak_memory_mb",
-               "workers", "error"]
+               "workers", "error", "k0", "time_limit", "found_at", "batches"]
+ANYTIME = "+anytime"
+
+
+def base_variant(name: str) -> str:
+    """"dfmt-opt" of a row's variant name such as "dfmt-opt@k0=8+cache" or
+    "dfmt-opt+anytime+cache"."""
+    return name.split("@")[0].split("+")[0]
 
 
 def label(variant: str) -> str:
-    """How a bench variant is named in tables and figures: "DFMT* τ* (cache)"."""
-    algorithm, connection = VARIANTS[variant.removesuffix("+cache")]
-    cached = " (cache)" if variant.endswith("+cache") else ""
-    return variant_label(algorithm, connection) + cached
+    """How a bench variant is named in tables and figures: "DFMT*, optimal τ* (cache)",
+    "DFMT*, optimal τ*, k0 = 8", "DFMT*, optimal τ*, anytime (cache)"."""
+    algorithm, connection = VARIANTS[base_variant(variant)]
+    k0 = variant.split("@k0=")[1].split("+")[0] if "@k0=" in variant else None
+    return (variant_label(algorithm, connection) + (f", k0 = {k0}" if k0 else "")
+            + (", anytime" if ANYTIME in variant else "")
+            + (" (cache)" if variant.endswith("+cache") else ""))
 
 
 @dataclass(frozen=True)
@@ -65,10 +75,14 @@ class Job:
     run: int
     seed: int
     cache_path: str | None = None
+    k0: float | None = None  # a point of the bench's k0 grid (None: the problem's)
+    time_limit: float | None = None  # fixed N: the longest budget; anytime: its budget
+    anytime: bool = False  # a time-limited anytime solve (N is then the cache's size)
 
     @property
     def label(self) -> str:
-        return self.variant + ("+cache" if self.cache else "")
+        return (self.variant + (f"@k0={self.k0:g}" if self.k0 is not None else "")
+                + (ANYTIME if self.anytime else "") + ("+cache" if self.cache else ""))
 
 
 @dataclass(frozen=True)
@@ -80,6 +94,8 @@ class BenchConfig:
     workers: int
     seed: int = 0
     samples_fixed: tuple[int, ...] | None = None  # N for fixed-τ variants (default: samples)
+    k0s: tuple[float | None, ...] = (None,)  # the k0 grid of the fixed-N solves
+    time_limits: tuple[float, ...] | None = None  # budgets: every variant under each
 
     def sizes(self, variant: str) -> tuple[int, ...]:
         if VARIANTS[variant][1] == "fixed" and self.samples_fixed is not None:
@@ -87,12 +103,25 @@ class BenchConfig:
         return self.samples
 
     def jobs(self) -> list[Job]:
-        out = []
+        """Every solve: per variant, each (N, k0) and run; with budgets the fixed-N solves run
+        once under the longest budget (a fixed N's plan does not depend on the budget, only
+        whether it is found within it: bench/budgets.py), and one anytime solve per budget
+        and run follows."""
+        out: list[Job] = []
+        longest = max(self.time_limits) if self.time_limits else None
+        caches = (False, True) if self.cache else (False,)
         for variant in self.variants:
             for N in self.sizes(variant):
-                for cache in ((False, True) if self.cache else (False,)):
+                for k0 in self.k0s:
+                    for cache in caches:
+                        for run in range(self.runs):
+                            out.append(Job(len(out), variant, cache, N, run, self.seed + run,
+                                           k0=k0, time_limit=longest))
+            for limit in self.time_limits or ():
+                for cache in caches:
                     for run in range(self.runs):
-                        out.append(Job(len(out), variant, cache, N, run, self.seed + run))
+                        out.append(Job(len(out), variant, cache, max(self.sizes(variant)),
+                                       run, self.seed + run, time_limit=limit, anytime=True))
         return out
 
 
@@ -131,14 +160,22 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
                success=False)
     reset_peak()
     t0 = time.perf_counter()
+    row.update(k0="" if job.k0 is None else job.k0,
+               time_limit="" if job.time_limit is None else job.time_limit)
     try:
         prob = problem.with_planner(algorithm=algorithm, connection=connection, samples=job.N,
-                                    seed=job.seed)
-        roadmap = None
-        if job.cache:
-            roadmap = roadmap_from_cache(prob, load_cache(Path(job.cache_path)))
-        result = solve(prob, roadmap=roadmap)
-        row["time_total"] = time.perf_counter() - t0
+                                    seed=job.seed, k0=job.k0, time_limit=job.time_limit)
+        cache = load_cache(Path(job.cache_path)) if job.cache else None
+        if job.time_limit is None:
+            result = solve(prob, roadmap=None if cache is None
+                           else roadmap_from_cache(prob, cache))
+            row["time_total"] = time.perf_counter() - t0
+        else:
+            result = _within(prob, job, cache)
+            row.update(time_total=result.anytime.elapsed, batches=result.counts["batches"])
+            if result.solved:
+                row["found_at"] = result.history[result.anytime.returned].found_at
+            row["N"] = result.counts["samples"] if job.anytime else job.N
         for phase in PHASES:
             row[f"time_{phase}"] = result.timing.get(phase, 0.0)
         row.update(samples_used=result.counts["samples"],
@@ -160,6 +197,22 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
                         f"({Path(last.filename).name}:{last.lineno})")
     row["peak_memory_mb"] = peak_rss_mb()
     return row
+
+
+def _within(problem: Problem, job: Job, cache: Any) -> Any:
+    """A budgeted solve: anytime, or the fixed N alone (one batch, abandoned at the
+    deadline like any batch); a cached fixed N uses the cache's own threshold, as a cached
+    solve does."""
+    from ..planning.anytime import anytime_solve
+    from ..planning.threshold import default_k0
+
+    if job.anytime:
+        return anytime_solve(problem, cache=cache)
+    if cache is not None:
+        problem = problem.with_planner(cost_threshold=cache.cost_threshold)
+    elif problem.planner.k0 is None:  # the default calibrated threshold, not the tuned one
+        problem = problem.with_planner(k0=default_k0(problem.system))
+    return anytime_solve(problem, cache=cache, batches=(job.N,))
 
 
 def _run_job_tuple(args: tuple[Problem, Job, int]) -> dict[str, Any]:
@@ -266,7 +319,8 @@ def summarise(rows: list[dict], cache_rows: list[dict]) -> list[dict]:
     """Per (variant, N): runs, success rate, mean ± SE of cost (successes) and of time."""
     groups: dict[tuple[str, int], list[dict]] = {}
     for r in rows:
-        groups.setdefault((r["variant"], int(r["N"])), []).append(r)
+        if ANYTIME not in r["variant"]:  # anytime solves have no N of their own (budgets.py)
+            groups.setdefault((r["variant"], int(r["N"])), []).append(r)
     builds: dict[tuple[int, str], list[float]] = {}
     for c in cache_rows:
         builds.setdefault((int(c["N"]), c["connection"]), []).append(float(c["build_seconds"]))
@@ -290,6 +344,8 @@ def summarise(rows: list[dict], cache_rows: list[dict]) -> list[dict]:
             "workers": int(rs[0]["workers"]),
         })
     order = {v: i for i, v in enumerate(dict.fromkeys(r["variant"] for r in rows))}
+    if not out:
+        return out
     return sorted(out, key=lambda s: (order[s["variant"]], s["N"]))
 
 

@@ -4,11 +4,12 @@ tools write and Planner Arena (plannerarena.org) reads.
 The tables and columns are those of OMPL's `ompl_benchmark_statistics.py`:
 
 - `experiments` (id, name, totaltime, timelimit, memorylimit, runcount, version, hostname,
-  cpuinfo, date, seed, setup): one row, the bench; no time or memory limit (0); `setup` holds
+  cpuinfo, date, seed, setup): one row, the bench; no memory limit (0), the time limit is the
+  longest of `--time-limits` (0 without); `setup` holds
   the problem (as a problem file's mapping) and the bench configuration as JSON;
 - `plannerConfigs` (id, name, settings): one per (variant, cache, N), named
-  `control_<variant>_N<N>` (Planner Arena drops the `control_` prefix), settings as
-  "key = value;" pairs;
+  `control_<variant>_N<N>` (Planner Arena drops the `control_` prefix), an anytime solve's
+  per budget, `control_<variant>+anytime_T<seconds>`; settings as "key = value;" pairs;
 - `runs` (id, experimentid, plannerid, then one typed column per property): `time` (s, the
   whole solve), `memory` (MB, peak RSS), `solved`, `approximate_solution` (never: dfmt reports
   exact solutions or none), `status` (OMPL's PlannerStatus: Exact solution, Timeout for "no
@@ -31,7 +32,7 @@ from ..provenance import cpu_model, provenance
 from ..version import __version__
 from ..world.problem import Problem
 from ..world.spec import problem_to_dict
-from .monte_carlo import PHASES, BenchConfig
+from .monte_carlo import ANYTIME, PHASES, BenchConfig
 
 # ompl::base::PlannerStatus, in its enum order
 STATUS = ("Unknown status", "Invalid start", "Invalid goal", "Unrecognized goal type", "Timeout",
@@ -83,8 +84,9 @@ def _status(row: dict[str, Any]) -> int:
 
 
 def _settings(problem: Problem, row: dict[str, Any]) -> str:
+    given = {k: float(row[k]) for k in ("k0", "time_limit") if row.get(k, "") != ""}
     record = {**problem.with_planner(algorithm=row["algorithm"], connection=row["connection"],
-                                     samples=int(row["N"])).planner.record(),
+                                     samples=int(row["N"]), **given).planner.record(),
               "cache": bool(row["cache"])}
     return "".join(f"{key} = {value};" for key, value in record.items())
 
@@ -96,7 +98,9 @@ def write_planner_arena(path: Path, problem: Problem, cfg: BenchConfig, rows: li
     setup = json.dumps(plain({"problem": problem_to_dict(problem), "source": problem.source,
                               "bench": {"samples": list(cfg.samples), "runs": cfg.runs,
                                         "variants": list(cfg.variants), "cache": cfg.cache,
-                                        "workers": cfg.workers, "seed": cfg.seed},
+                                        "workers": cfg.workers, "seed": cfg.seed,
+                                        "k0s": list(cfg.k0s),
+                                        "time_limits": list(cfg.time_limits or ())},
                               "created": made}), indent=1)
 
     def write(tmp: Path) -> None:
@@ -109,15 +113,18 @@ def write_planner_arena(path: Path, problem: Problem, cfg: BenchConfig, rows: li
             exp = db.execute(
                 "INSERT INTO experiments (name, totaltime, timelimit, memorylimit, runcount, "
                 "version, hostname, cpuinfo, date, seed, setup) VALUES "
-                "(?, ?, 0, 0, ?, ?, ?, ?, ?, ?, ?)",
-                (problem.name, wall_seconds, cfg.runs, f"dfmt {__version__}", platform.node(),
-                 cpu_model(), made["date"], cfg.seed, setup)).lastrowid
+                "(?, ?, ?, 0, ?, ?, ?, ?, ?, ?, ?)",
+                (problem.name, wall_seconds, max(cfg.time_limits or (0,)), cfg.runs,
+                 f"dfmt {__version__}", platform.node(), cpu_model(), made["date"], cfg.seed,
+                 setup)).lastrowid
             planners: dict[str, int] = {}
             names = ", ".join(name for name, _, _ in RUN_COLUMNS)
             insert = (f"INSERT INTO runs (experimentid, plannerid, {names}) VALUES "
                       f"({', '.join('?' * (len(RUN_COLUMNS) + 2))})")
             for row in rows:
-                name = f"control_{row['variant']}_N{row['N']}"
+                # an anytime solve's N is where it got to: its configuration is its budget
+                name = f"control_{row['variant']}_" + (
+                    f"T{row['time_limit']:g}" if ANYTIME in row["variant"] else f"N{row['N']}")
                 if name not in planners:
                     planners[name] = db.execute(
                         "INSERT INTO plannerConfigs (name, settings) VALUES (?, ?)",

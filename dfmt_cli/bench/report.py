@@ -6,7 +6,7 @@ from __future__ import annotations
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,11 +22,13 @@ from ..files import (
 from ..progress import Progress, silent
 from ..provenance import provenance
 from ..world.problem import Problem
+from .budgets import BUDGET_COLUMNS, budget_summary
 from .monte_carlo import CACHE_DIR_PREFIX, RUN_COLUMNS, BenchConfig, execute, summarise
 from .planner_arena import write_planner_arena
 
 FILES = ("runs.csv", "summary.csv", "summary.json", "caches.csv", "cost_vs_time.png",
          "success_vs_n.png", "cost_vs_n.png")
+BUDGET_FILES = ("budgets.csv", "cost_vs_budget.png", "success_vs_budget.png")
 CACHE_COLUMNS = ["N", "seed", "connection", "build_seconds", "edges", "file_mb",
                  "cost_threshold"]
 
@@ -41,6 +43,7 @@ class BenchOutcome:
     wall_seconds: float
     directory: Path
     planner_arena: Path | None = None
+    budgets: list[dict[str, Any]] = field(default_factory=list)  # with --time-limits
 
     @property
     def crashed(self) -> list[dict[str, Any]]:
@@ -53,9 +56,9 @@ def run_bench(problem: Problem, cfg: BenchConfig, directory: Path, *, force: boo
               progress: Progress = silent, planner_arena: Path | None = None) -> BenchOutcome:
     """Run every (variant, N, run) solve of `cfg` on `problem` and write the bench files (and,
     with `planner_arena`, the runs as an OMPL benchmark database for Planner Arena)."""
-    from .figures import plot_all  # matplotlib only here
+    from .figures import plot_all, plot_budgets  # matplotlib only here
 
-    targets = [directory / name for name in FILES]
+    targets = [directory / name for name in FILES + (BUDGET_FILES if cfg.time_limits else ())]
     extra = [planner_arena] if planner_arena is not None else []
     with exclusive(directory / LOCK_NAME, f"the bench result in {directory}"):
         remove_stale(targets)
@@ -68,6 +71,7 @@ def run_bench(problem: Problem, cfg: BenchConfig, directory: Path, *, force: boo
                                    cache_dir=directory)
         wall = time.perf_counter() - t0
         summary = summarise(rows, cache_rows)
+        budgets = budget_summary(rows, cfg.time_limits) if cfg.time_limits else []
         with all_or_nothing():  # every bench file, or none
             write_csv(directory / "runs.csv", rows, RUN_COLUMNS)
             write_csv(directory / "summary.csv", summary, list(summary[0]) if summary else [])
@@ -77,10 +81,15 @@ def run_bench(problem: Problem, cfg: BenchConfig, directory: Path, *, force: boo
                 "samples": list(cfg.samples),
                 "samples_fixed": list(cfg.samples_fixed or cfg.samples), "runs": cfg.runs,
                 "variants": list(cfg.variants), "cache": cfg.cache, "workers": cfg.workers,
+                "k0s": list(cfg.k0s), "time_limits": list(cfg.time_limits or ()),
+                "budgets": budgets,
                 "executor": executor, "seed": cfg.seed, "planner": problem.planner.record(),
                 "wall_seconds": wall, "summary": summary, "cache_builds": cache_rows})
             plot_all(summary, directory, problem.name)
+            if cfg.time_limits:
+                write_csv(directory / "budgets.csv", budgets, BUDGET_COLUMNS)
+                plot_budgets(budgets, directory, problem.name)
             if planner_arena is not None:
                 write_planner_arena(planner_arena, problem, cfg, rows, wall)
         return BenchOutcome(problem.name, cfg, rows, summary, cache_rows, wall, directory,
-                            planner_arena)
+                            planner_arena, budgets)

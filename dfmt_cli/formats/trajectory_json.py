@@ -83,6 +83,9 @@ def result_document(result: SolveResult) -> dict[str, Any]:
         if v is not None:
             doc["verification"] = {"resolution": v.resolution, "collision_free": v.collision_free,
                                    "endpoint_error": v.endpoints_error}
+    if result.anytime is not None:  # a time-limited solve: its batches (README, "Outputs")
+        doc["anytime"] = result.anytime.record()
+        doc["history"] = [b.record() for b in result.history]
     closest = result.closest
     if closest is not None:
         doc["failure"] = {"nodes_reached": int(plan.tree_size),

@@ -19,10 +19,12 @@ from ..errors import DfmtError
 from ..progress import Progress, silent
 from ..world.problem import Problem
 from ..world.settings import PlannerConfig
+from .anytime import AnytimeRun, Batch
 from .budget import check_resolution
+from .cache import NeighbourCache
 from .collision import CollisionChecker
 from .planners import PLANNERS, Plan, variant_label
-from .roadmap import Roadmap, build_roadmap
+from .roadmap import Roadmap, build_roadmap, roadmap_from_cache
 
 VERIFY_FACTOR = 10  # the final trajectory is re-checked at a 10× finer resolution
 # A returned segment's cost must agree with the steering core's to this relative tolerance
@@ -72,6 +74,9 @@ class SolveResult:
         What a neighbour cache decided, if one was used.
     closest : Closest or None
         For a failed search: the reached node nearest the goal.
+    anytime : AnytimeRun or None
+        With a time limit: every batch's N, r, cost and the time it was found
+        (``result.history``), the returned one, why planning stopped.
 
     Examples
     --------
@@ -93,6 +98,13 @@ class SolveResult:
     # solve's start ("startup") and to the writing of the results ("before_writing")
     wall: dict[str, float] = field(default_factory=dict)
     closest: Closest | None = None
+    # with a time limit: the batches, which one was returned, why planning stopped
+    anytime: AnytimeRun | None = None
+
+    @property
+    def history(self) -> tuple[Batch, ...]:
+        """The plans of a time-limited solve, in order (empty without a time limit)."""
+        return self.anytime.history if self.anytime is not None else ()
 
     @property
     def config(self) -> PlannerConfig:
@@ -109,6 +121,14 @@ class SolveResult:
         if self.solved:
             return []
         cfg, th = self.config, self.roadmap.threshold
+        if self.anytime is not None:
+            last = [b for b in self.history if b.status != "abandoned"]
+            hints = [f"a longer time limit: --time-limit {2 * cfg.time_limit:g}"]
+            if last:
+                hints.append(f"the last batch that finished had N = {last[-1].N:,} and r = "
+                             f"{last[-1].r:.4g}; a larger cost threshold reaches farther: "
+                             f"--cost-threshold {2 * last[-1].r:.4g}")
+            return hints
         hints = []
         if self.plan.tree_size <= 1:
             hints.append("no edge out of the start is feasible: the start may be about to leave "
@@ -164,7 +184,8 @@ def edge_connections(roadmap: Roadmap, edges: NDArray) -> Connections:
                        g.tau[edges], g.cost[edges])
 
 
-def solve(problem: Problem, *, roadmap: Roadmap | None = None, progress: Progress = silent,
+def solve(problem: Problem, *, roadmap: Roadmap | None = None,
+          cache: NeighbourCache | None = None, progress: Progress = silent,
           max_memory: int | None = None) -> SolveResult:
     """Plan for `problem` with DFMT* (Algorithm 1) or DPRM*, as its planner settings say.
 
@@ -179,6 +200,10 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None, progress: Progres
         The problem with its planner settings (`Problem.with_planner` changes them).
     roadmap : Roadmap, optional
         A prebuilt roadmap, e.g. from a neighbour cache (`roadmap_from_cache`), used as given.
+    cache : NeighbourCache, optional
+        A neighbour cache (`formats.cache_file.load_cache`): its samples and Near lists
+        instead of fresh ones; with a time limit its samples, in cache order, are the growing
+        sample set.
     progress : callable, optional
         Called with a message (and done/total counts) as the work goes on.
     max_memory : int, optional
@@ -200,6 +225,12 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None, progress: Progres
     """
     config = problem.planner
     check_resolution(problem)
+    if config.time_limit is not None and roadmap is None:
+        from .anytime import anytime_solve
+
+        return anytime_solve(problem, cache=cache, progress=progress, max_memory=max_memory)
+    if roadmap is None and cache is not None:
+        roadmap = roadmap_from_cache(problem, cache, progress, max_memory)
     if roadmap is None:
         roadmap = build_roadmap(problem, progress, max_memory)
     timing = dict(roadmap.timing)

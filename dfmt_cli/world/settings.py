@@ -80,6 +80,26 @@ def _parse_cost_threshold(value: object, where: str) -> float | str | None:
     return _parse_time(value, where)  # c* < r bounds τ*, so r is a time too
 
 
+# A time limit is a planning budget in seconds: at least a millisecond (less cannot plan
+# anything), at most a week (a typo guard; nothing is sized from it).
+TIME_LIMIT_RANGE = (1e-3, 604_800.0)
+
+
+def _parse_time_limit(value: object, where: str) -> float | None:
+    if value is None:
+        return None
+    result = positive(value, where)
+    lo, hi = TIME_LIMIT_RANGE
+    if not lo <= result <= hi:
+        raise DfmtError(f"is {result:g} seconds, outside the supported {lo:g} … {hi:g}",
+                        field=where)
+    return result
+
+
+_time_limit = _rule(_parse_time_limit, {"anyOf": [{"type": "null"}, {
+    "type": "number", "minimum": TIME_LIMIT_RANGE[0], "maximum": TIME_LIMIT_RANGE[1]}]})
+
+
 _cost_threshold = _rule(_parse_cost_threshold,
                         {"anyOf": [{"type": "null"}, {"const": "theorem"}, _TIME]})
 
@@ -170,7 +190,7 @@ class PlannerConfig:
     Parameters
     ----------
     algorithm, connection, tau, samples, eta, cost_threshold, k0, seed, sampler,
-    collision_resolution
+    collision_resolution, time_limit
         As in a problem file's ``planner:`` block (problems/README.md lists each with its
         default and constraints).
 
@@ -224,6 +244,13 @@ class PlannerConfig:
         "workspace diagonal (of `state_bounds` in the position coordinates); > 0",
         kind="`null` \\| number", commands=(SOLVE, BENCH), option_type=float,
         metavar="STEP")
+    time_limit: float | None = setting(
+        None, _time_limit,
+        "planning budget in seconds: plan in batches of growing N on one growing sample set "
+        "and return the cheapest path found before the deadline (`samples` is then not used; "
+        "without an explicit `cost_threshold` or `k0` the threshold tunes itself, see the "
+        "top-level README); `null` = one solve with N = `samples`; 0.001 … 604800",
+        kind="`null` \\| number", commands=(SOLVE,), option_type=float, metavar="SECONDS")
 
     def __post_init__(self) -> None:
         for s in SETTINGS:

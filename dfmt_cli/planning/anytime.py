@@ -1,0 +1,400 @@
+"""Anytime planning under a time budget (`time_limit`): DFMT* or DPRM* in batches of growing N
+on one growing sample set, returning the cheapest path found before the deadline.
+
+Batch k plans on the first N_k samples with threshold r_k ≤ r_{k−1} (planning/tuning.py);
+nothing is computed twice across batches (planning/incremental.py). Batch k's plan is the plan
+of a one-shot solve with `samples: N_k` and `cost_threshold: r_k` (tests/planning/
+test_anytime.py), so every entry of the history can be reproduced on its own, and a run is a
+deterministic function of the batch sizes it completed (`batches=` replays them). The sizes
+adapt to the remaining time: N doubles while the next batch is predicted to finish, and the
+last one is sized to fit (`next_size`). A batch that cannot finish is abandoned at the next
+clock reading (planning/deadline.py).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from ..errors import DfmtError
+from ..limits import default_max_memory
+from ..progress import Progress, silent
+from ..world.problem import Problem
+from .budget import check_resolution, check_run
+from .cache import NeighbourCache
+from .collision import CollisionChecker
+from .deadline import Deadline, DeadlineError
+from .graph import NeighbourGraph
+from .incremental import CacheSamples, GrowingRoadmap, StreamSamples
+from .neighbours import PairSet
+from .planners import PLANNERS, variant_label
+from .planners.plan import Tree, failed
+from .roadmap import Roadmap
+from .threshold import CostThreshold
+from .tuning import Observation, degree_threshold, rule_for
+
+FIRST_BATCH = 250  # N of the first batch (README, "Anytime planning": measured)
+GROWTH = 4.0  # N at most quadruples from batch to batch
+MIN_GROWTH = 1.25  # a last batch smaller than this much growth is not started
+SAFETY = 1.5  # how pessimistic the prediction of the next batch's seconds is (measured)
+_WARMED: set[tuple[Any, ...]] = set()
+
+
+@dataclass(frozen=True)
+class Batch:
+    """One entry of the history: a plan on the first N samples at threshold r."""
+
+    index: int
+    N: int
+    r: float
+    k0: float | None  # the neighbour-count constant the threshold was set for
+    role: str  # "batch", or "probe": the same samples at half the neighbour count
+    status: str  # "solved" | "failed" | "abandoned"
+    cost: float | None
+    found_at: float | None  # seconds since planning started, when the plan was complete
+    seconds: float  # what this plan took
+    edges: int
+    cost_evaluations: int  # new exact cost evaluations (carried pairs cost none)
+    collision_checks: int  # edges rolled out and checked (carried verdicts cost none)
+
+    def record(self) -> dict[str, Any]:
+        return {"batch": self.index, "role": self.role, "N": self.N, "r": self.r,
+                "k0": self.k0, "status": self.status, "cost": self.cost,
+                "found_at": None if self.found_at is None else round(self.found_at, 4),
+                "seconds": round(self.seconds, 4), "edges": self.edges,
+                "cost_evaluations": self.cost_evaluations,
+                "collision_checks": self.collision_checks}
+
+
+@dataclass(frozen=True)
+class AnytimeRun:
+    """How an anytime solve went: its budget, every plan it made, which one it returned."""
+
+    time_limit: float
+    history: tuple[Batch, ...]
+    returned: int | None  # position in `history` of the returned plan
+    stopped: str  # why no further batch ran
+    elapsed: float  # seconds from the start of planning to the return
+    warm_up: float  # seconds spent loading the compiled kernels before the clock started
+    notes: tuple[str, ...] = ()
+
+    def record(self) -> dict[str, Any]:
+        return {"time_limit": self.time_limit, "stopped": self.stopped,
+                "returned": self.returned, "elapsed": round(self.elapsed, 4),
+                "overrun": round(max(0.0, self.elapsed - self.time_limit), 4),
+                "warm_up": round(self.warm_up, 4)}
+
+
+def warm_up(problem: Problem) -> float:
+    """Load the compiled kernels a solve of this problem uses (a 48-sample solve), once per
+    process and kind of solve, so the budget is spent planning; returns the seconds taken."""
+    from .solver import solve
+
+    s, cfg = problem.system, problem.planner
+    key = (s.double_integrator_dim is None, cfg.connection, cfg.algorithm, problem.workspace.dim)
+    if key in _WARMED:
+        return 0.0
+    t0 = time.perf_counter()
+    try:
+        tiny = replace(cfg, samples=48, time_limit=None, cost_threshold=None, k0=8.0)
+        solve(replace(problem, planner=tiny))
+    except DfmtError:
+        pass  # too few samples to calibrate on: the kernels that ran are loaded all the same
+    _WARMED.add(key)
+    return time.perf_counter() - t0
+
+
+@dataclass
+class _Best:
+    """The plan to return: the cheapest solved one, else the last completed one."""
+
+    roadmap: Roadmap | None = None
+    plan: Any = None
+    trajectory: Any = None
+    verification: Any = None
+    index: int | None = None
+    cost: float = math.inf
+
+
+@dataclass
+class _Sizes:
+    """The batch sizes: `FIRST_BATCH`, then doubling, the last one sized to fit the time left
+    from the last batch's measured seconds per new pair and per edge."""
+
+    limit: int | None
+    replay: Sequence[int] | None
+    fits: list[tuple[float, float]] = field(default_factory=list)  # (per new pair, per edge)
+
+    def first(self) -> int:
+        N = self.replay[0] if self.replay else FIRST_BATCH
+        return N if self.limit is None else min(N, self.limit)
+
+    def learn(self, old: int, N: int, degree: float, neighbours: float, rest: float) -> None:
+        new_pairs = max(degree * (N - old * old / N), 1.0)
+        self.fits.append((neighbours / new_pairs, rest / max(degree * N, 1.0)))
+
+    def next(self, k: int, N: int, degree: float, remaining: float) -> int | None:
+        """The next N, or None to stop; `degree` is the next batch's mean Near⁺ count at N
+        samples (it grows like k₀ log N). A batch is predicted from the last one's seconds
+        per new pair and per edge, `SAFETY` times over: the cost per pair grows with N
+        (caches), and a batch that runs into the deadline is wasted whole."""
+        if self.replay is not None:
+            return self.replay[k] if k < len(self.replay) else None
+        if self.limit is not None and self.limit <= N:
+            return None
+        top = int(GROWTH * N) if self.limit is None else min(int(GROWTH * N), self.limit)
+        a, b = self.fits[-1]
+
+        def seconds(M: int) -> float:
+            d = degree * math.log(M) / math.log(N)
+            return SAFETY * (a * d * (M - N * N / M) + b * d * M)
+
+        if seconds(top) <= remaining:
+            return top
+        lo, hi = N, top  # the largest M that fits, by bisection
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            lo, hi = (mid, hi) if seconds(mid) <= remaining else (lo, mid)
+        return lo if lo >= MIN_GROWTH * N else None
+
+
+def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
+                  batches: Sequence[int] | None = None, progress: Progress = silent,
+                  max_memory: int | None = None) -> Any:
+    """Plan within `problem.planner.time_limit` seconds (module docstring); returns a
+    SolveResult with `anytime` set. `batches` replays given batch sizes (no sizing by time).
+    The budget counts from the end of `warm_up`."""
+    from .solver import SolveResult, closest_reached
+
+    check_resolution(problem)
+    limit = default_max_memory() if max_memory is None else max_memory
+    run = _Run(problem, cache, progress)
+    warm = warm_up(problem)
+    run.start(time.perf_counter())
+    sizes = _Sizes(run.samples.limit, batches)
+    N, k = sizes.first(), 0
+    stopped = "the deadline passed"
+    while True:
+        try:
+            check_run(problem, N, limit, what=f"an anytime batch with N = {N:,} samples")
+        except DfmtError:
+            if k == 0:
+                raise
+            stopped = f"the next batch (N = {N:,}) would not fit the memory limit"
+            break
+        try:
+            main = run.batch(k, N, sizes)
+        except DeadlineError:
+            run.abandoned(k, N)
+            break
+        run.rule.advance(run.seen)
+        k_ratio = run.rule.k_for(N) / main.k0 if main.k0 else 1.0
+        N_next = sizes.next(k + 1, N, k_ratio * main.edges / N, run.deadline.remaining())
+        if N_next is None:
+            stopped = ("the replayed batches are done" if batches is not None else
+                       "the cache's samples are all used" if run.samples.limit is not None
+                       and run.samples.limit <= N else "no further batch would finish in time")
+            break
+        N, k = N_next, k + 1
+    elapsed = time.perf_counter() - run.t0
+    best = run.best
+    record = AnytimeRun(problem.planner.time_limit, tuple(run.history), best.index, stopped,
+                        elapsed, warm, tuple(run.notes))
+    roadmap, plan = best.roadmap, best.plan
+    if roadmap is None:
+        roadmap, plan = _empty(problem, run.growing, stopped)
+    counts = {
+        "samples": int(roadmap.samples.states.shape[0]),
+        "samples_drawn": int(roadmap.samples.drawn),
+        "nodes": int(roadmap.nodes.shape[0]),
+        "edges": int(roadmap.graph.num_edges),
+        "cost_evaluations": int(run.growing.evaluations),
+        "calibration_cost_evaluations": int(run.calibration),
+        "collision_checks": int(plan.collision_checks),
+        "collision_segments": int(run.checker.stats.segments_checked),
+        "collision_edges_checked": int(run.checker.stats.edges_checked),
+        "nodes_expanded": int(plan.expanded),
+        "tree_size": int(plan.tree_size),
+        "batches": sum(1 for h in run.history if h.role == "batch" and h.status != "abandoned"),
+    }
+    return SolveResult(problem, roadmap, plan, best.trajectory, best.verification, run.timing,
+                       counts, tuple(run.notes), closest=None if plan.solved
+                       else closest_reached(problem, roadmap, plan), anytime=record)
+
+
+def _empty(problem: Problem, growing: GrowingRoadmap, stopped: str) -> tuple[Roadmap, Any]:
+    """No batch completed: the start (and goal centre) alone, and a failed plan saying so."""
+    from .sampling import SampleSet
+
+    nodes = growing.extra
+    graph = NeighbourGraph.from_pairs(nodes.shape[0], PairSet.empty())
+    roadmap = Roadmap(SampleSet(np.zeros((0, problem.system.n)), 0, problem.bounds.volume),
+                      nodes, 0, 1 if nodes.shape[0] > 1 else None,
+                      CostThreshold(math.nan, "none"), graph, cost_evaluations=0)
+    reason = (f"the time limit of {problem.planner.time_limit:g} s passed before the first "
+              f"batch finished")
+    return roadmap, failed(reason, tree=Tree.rooted(nodes.shape[0], 0), checks=0, expanded=0)
+
+
+class _Run:
+    """The state of one anytime solve: the growing roadmap, the carried verdicts (inside it),
+    the history, the best plan so far, the time spent per phase."""
+
+    def __init__(self, problem: Problem, cache: NeighbourCache | None,
+                 progress: Progress) -> None:
+        self.problem = problem
+        self.progress = progress
+        self.samples = StreamSamples(problem) if cache is None else CacheSamples(problem, cache)
+        self.cache = cache
+        self.rule = rule_for(problem)
+        self.growing = GrowingRoadmap(problem, self.samples)
+        self.checker = CollisionChecker(problem.system, problem.bounds, problem.workspace,
+                                        problem.collision_resolution)
+        self.history: list[Batch] = []
+        self.seen: list[Observation] = []
+        self.best = _Best()
+        self.timing: dict[str, float] = {}
+        self.calibration = 0
+        self.notes: list[str] = []
+        if cache is not None:
+            self.notes.append(f"neighbour cache {cache.source or '(in memory)'}: its "
+                              f"{self.samples.limit} samples free here, in cache order, are "
+                              f"the growing sample set (r ≤ {cache.cost_threshold:.6g}, its "
+                              f"threshold)")
+
+    def start(self, t0: float) -> None:
+        self.t0 = t0
+        self.deadline = Deadline(t0 + self.problem.planner.time_limit)
+        self.hook = self.deadline.progress(self.progress)
+
+    def _phase(self, name: str, since: float) -> float:
+        now = time.perf_counter()
+        self.timing[name] = self.timing.get(name, 0.0) + now - since
+        return now
+
+    def abandoned(self, k: int, N: int) -> None:
+        """The plan under way (the batch, or its probe) ran into the deadline."""
+        started = self.history[-1].found_at if self.history else 0.0
+        probe = bool(self.history) and self.history[-1].index == k
+        self.history.append(Batch(k, N, self.growing.r if probe else math.nan, None,
+                                  "probe" if probe else "batch", "abandoned", None, None,
+                                  time.perf_counter() - self.t0 - (started or 0.0), 0, 0, 0))
+
+    def threshold(self, k: int, N: int, old: int) -> CostThreshold:
+        sample_set = self.samples.sample_set(N)
+        if k == 0 and self.cache is None:
+            th = self.rule.first(sample_set, self.hook)
+            self.calibration = int(th.details.get("cost_evaluations", 0))
+        else:
+            known = old if k else N
+            costs = self.growing.sample_costs() if k else self.cache_costs(N)
+            r_known = self.growing.r if k else self.cache.cost_threshold
+            th = self.rule.next(N, r_known, costs, known, sample_set, self.seen)
+        r = min(th.value, self.growing.r)
+        if self.cache is not None:
+            r = min(r, self.cache.cost_threshold)
+        return CostThreshold(r, th.mode, th.details)
+
+    def cache_costs(self, N: int) -> np.ndarray:
+        """c* of the cached pairs among the first N samples (the first batch's calibration)."""
+        return self.samples.new_pairs(0, N, self.cache.cost_threshold, silent).cost
+
+    def batch(self, k: int, N: int, sizes: _Sizes) -> Batch:
+        """Plan batch k on the first N samples (and its probe); returns its main entry."""
+        t = time.perf_counter()
+        old = self.growing.N
+        self.samples.ensure(N)
+        t = self._phase("sampling", t)
+        self.progress(f"batch {k + 1}: N = {N:,}, choosing the cost threshold")
+        th = self.threshold(k, N, old)
+        t = self._phase("cost_threshold", t)
+        self.deadline.check()
+        self.progress(f"batch {k + 1}: N = {N:,}, neighbours ({th.describe()})")
+        evaluated = self.growing.grow(N, th.value, self.hook, self.deadline.check)
+        t_nb = time.perf_counter() - t
+        t = self._phase("neighbours", t)
+        self.deadline.check()
+        roadmap = self.growing.roadmap(th, {})
+        self.deadline.check()
+        main = self.plan(k, "batch", roadmap, evaluated, t)
+        sizes.learn(old, N, main.edges / N, t_nb, time.perf_counter() - t)
+        probe = None
+        k0 = th.details.get("k0")
+        # the rule compares the probe with the gain since the last solved batch: none yet,
+        # nothing to compare (and the choice does not depend on the clock: replays agree)
+        earlier = any(math.isfinite(o.cost) for o in self.seen)
+        if self.rule.probes and main.status == "solved" and k0 and earlier:
+            r_half = degree_threshold(self.growing.sample_costs(), N, N, k0 / 2)
+            if r_half is not None and r_half < th.value:
+                keep = np.flatnonzero(self.growing.edges.cost < r_half)
+                half = CostThreshold(r_half, th.mode, {**th.details, "k0": k0 / 2})
+                probe = self.plan(k, "probe", _restricted(roadmap, half, keep), 0,
+                                  time.perf_counter(), full=roadmap, keep=keep)
+        self.seen.append(Observation(N, k0 if k0 else math.nan, self.best.cost,
+                                     _finite(main.cost),
+                                     _finite(probe.cost if probe is not None else None)))
+        return main
+
+    def plan(self, k: int, role: str, roadmap: Roadmap, evaluated: int, t: float, *,
+             full: Roadmap | None = None, keep: np.ndarray | None = None) -> Batch:
+        """Search `roadmap` (the batch's, or `full` restricted to the edges `keep`), verify a
+        path, keep it if it is the cheapest; its history entry."""
+        from ..dynamics.trajectory import Trajectory
+        from .solver import VERIFY_FACTOR, edge_connections, recheck_segments, verify
+
+        problem, cfg, checker = self.problem, self.problem.planner, self.checker
+        full = roadmap if full is None else full
+        carried = self.growing.check_with_verdicts(
+            lambda edges: checker.edges_free(edge_connections(full, edges)))
+        check = carried if keep is None else (lambda edges: carried(keep[edges]))
+        checked, seconds = checker.stats.edges_checked, checker.stats.seconds
+        self.progress(f"batch {k + 1}: searching ({variant_label(cfg.algorithm, cfg.connection)}"
+                      f", {roadmap.graph.num_edges:,} edges)")
+        goal = problem.goal.contains(roadmap.nodes)
+        plan = PLANNERS[cfg.algorithm][1](roadmap.graph, roadmap.start, goal,
+                                          self.deadline.edges(check))
+        collision = checker.stats.seconds - seconds
+        self.timing["collision_checks"] = self.timing.get("collision_checks", 0.0) + collision
+        t = self._phase("search", t + collision)
+        trajectory = verification = None
+        if plan.solved:
+            recheck_segments(problem, roadmap, plan)
+            trajectory = Trajectory(problem.system, roadmap.nodes[plan.path], plan.edge_tau,
+                                    plan.edge_cost)
+            verification = verify(problem, trajectory,
+                                  problem.collision_resolution / VERIFY_FACTOR)
+        self._phase("verification", t)
+        self.deadline.check()
+        now = time.perf_counter()
+        begun = self.history[-1].found_at if self.history else 0.0
+        entry = Batch(k, roadmap.samples.states.shape[0], roadmap.threshold.value,
+                      roadmap.threshold.details.get("k0"), role, plan.status,
+                      trajectory.cost if plan.solved else None, now - self.t0,
+                      now - self.t0 - (begun or 0.0), roadmap.graph.num_edges, evaluated,
+                      checker.stats.edges_checked - checked)
+        self.history.append(entry)
+        best = self.best
+        if (plan.solved and trajectory.cost < best.cost) or (
+                not math.isfinite(best.cost) and role == "batch"):
+            best.roadmap, best.plan, best.trajectory = roadmap, plan, trajectory
+            best.verification, best.index = verification, len(self.history) - 1
+            best.cost = trajectory.cost if plan.solved else math.inf
+        return entry
+
+
+def _restricted(full: Roadmap, th: CostThreshold, keep: np.ndarray) -> Roadmap:
+    """`full` with only the edges `keep` (those below a smaller r), in their order, so edge e
+    of it is edge keep[e] of `full`."""
+    g = full.graph
+    sub = NeighbourGraph.from_pairs(g.num_nodes, PairSet(g.src[keep], g.indices[keep],
+                                                         g.cost[keep], g.tau[keep]))
+    return replace(full, graph=sub, threshold=th)
+
+
+def _finite(cost: float | None) -> float:
+    return math.inf if cost is None else cost

@@ -1,0 +1,223 @@
+"""Anytime planning (`time_limit`): the growing roadmap is the fresh roadmap of its samples and
+threshold, every batch's plan is a one-shot solve's, nothing is recomputed, a run is a function
+of its batch sizes, the deadline stops work, and a cached run plans on prefixes of the cache."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dfmt_cli import load_problem, solve
+from dfmt_cli.planning import neighbours
+from dfmt_cli.planning.anytime import anytime_solve
+from dfmt_cli.planning.cache import build_cache
+from dfmt_cli.planning.collision import CollisionChecker
+from dfmt_cli.planning.deadline import Deadline, DeadlineError
+from dfmt_cli.planning.incremental import CacheSamples, GrowingRoadmap, StreamSamples
+from dfmt_cli.planning.roadmap import build_roadmap
+from dfmt_cli.planning.sampling import sample_free
+from dfmt_cli.planning.solver import edge_connections
+from dfmt_cli.planning.threshold import CostThreshold
+
+MAZE = Path("problems/maze_di.yaml")
+CW = Path("problems/cw_rendezvous.yaml")
+
+
+def one_shot(problem, N: int, r: float):
+    """The problem as a one-shot solve of the first N samples at the explicit threshold r."""
+    cfg = dataclasses.replace(problem.planner, samples=N, cost_threshold=r, time_limit=None)
+    return dataclasses.replace(problem, planner=cfg)
+
+
+def graph_arrays(roadmap):
+    g = roadmap.graph
+    return (roadmap.nodes, g.indptr, g.indices, g.cost, g.tau, g.bwd_indptr, g.bwd_indices,
+            g.bwd_edge, np.array([roadmap.start, roadmap.goal_node or -1]))
+
+
+def test_the_stream_continued_gives_the_samples_of_sample_free():
+    problem = load_problem(MAZE).with_planner(seed=4)
+    stream = StreamSamples(problem)
+    for N in (100, 3000, 9000):  # 9000 spans several of the stream's blocks
+        got, want = stream.sample_set(N), sample_free(problem, N, 4, "uniform")
+        assert np.array_equal(got.states, want.states) and got.drawn == want.drawn
+
+
+@pytest.mark.parametrize("connection", ["optimal", "fixed"])
+def test_each_batch_is_the_fresh_roadmap_of_its_samples_and_threshold(connection):
+    problem = load_problem(MAZE).with_planner(connection=connection, tau=0.8)
+    growing = GrowingRoadmap(problem, StreamSamples(problem))
+    for N, r in ((150, 2.6), (400, 2.2), (900, 1.9)):
+        evaluated = growing.grow(N, r)
+        batch = growing.roadmap(CostThreshold(r, "explicit"), {})
+        fresh = build_roadmap(one_shot(problem, N, r))
+        for a, b in zip(graph_arrays(batch), graph_arrays(fresh), strict=True):
+            assert np.array_equal(a, b)  # the double integrator's τ* is exact: bit for bit
+        # only pairs with a new sample were evaluated: far fewer than a fresh build's
+        assert 0 < evaluated < fresh.cost_evaluations or N == 150
+
+
+def test_a_general_system_batch_has_the_fresh_pairs_with_costs_to_rounding():
+    problem = load_problem(CW)
+    growing = GrowingRoadmap(problem, StreamSamples(problem))
+    for N, r in ((120, 9.0), (300, 7.0)):
+        growing.grow(N, r)
+        g = growing.roadmap(CostThreshold(r, "explicit"), {}).graph
+        f = build_roadmap(one_shot(problem, N, r)).graph
+        assert np.array_equal(g.indptr, f.indptr) and np.array_equal(g.indices, f.indices)
+        # carried pairs were found under a larger threshold: the τ* search grid differs
+        np.testing.assert_allclose(g.cost, f.cost, rtol=1e-11)
+        np.testing.assert_allclose(g.tau, f.tau, rtol=1e-6)  # c(τ) is flat at its minimum
+
+
+def test_the_threshold_may_only_shrink_and_the_samples_only_grow():
+    problem = load_problem(MAZE)
+    growing = GrowingRoadmap(problem, StreamSamples(problem))
+    growing.grow(200, 2.0)
+    with pytest.raises(ValueError):
+        growing.grow(400, 2.5)
+    with pytest.raises(ValueError):
+        growing.grow(100, 1.5)
+
+
+def test_carried_verdicts_are_the_checkers_own_and_are_not_checked_again():
+    problem = load_problem(MAZE)
+    growing = GrowingRoadmap(problem, StreamSamples(problem))
+    checker = CollisionChecker(problem.system, problem.bounds, problem.workspace,
+                               problem.collision_resolution)
+    growing.grow(300, 2.4)
+    first = growing.roadmap(CostThreshold(2.4, "explicit"), {})
+    asked = []
+
+    def check(edges):
+        asked.append(edges)
+        return checker.edges_free(edge_connections(first, edges))
+
+    carried = growing.check_with_verdicts(check)
+    picked = np.arange(0, first.graph.num_edges, 7)
+    carried(picked)
+    growing.grow(600, 2.1)
+    second = growing.roadmap(CostThreshold(2.1, "explicit"), {})
+    known = np.flatnonzero(growing.edges.verdict != 0)
+    assert known.size > 0
+    truth = CollisionChecker(problem.system, problem.bounds, problem.workspace,
+                             problem.collision_resolution).edges_free(
+        edge_connections(second, known))
+    assert np.array_equal(growing.edges.verdict[known] > 0, truth)
+    asked.clear()
+    growing.check_with_verdicts(check)(known)
+    assert not asked  # every one of them was known
+
+
+@pytest.mark.parametrize("algorithm,connection", [("dfmt", "optimal"), ("dprm", "optimal"),
+                                                  ("dfmt", "fixed"), ("dprm", "fixed")])
+def test_every_batch_plans_what_a_one_shot_solve_of_its_n_and_r_plans(algorithm, connection):
+    problem = load_problem(MAZE).with_planner(algorithm=algorithm, connection=connection,
+                                              tau=0.8, k0=8.0, time_limit=600.0)
+    result = anytime_solve(problem, batches=(150, 300, 700))
+    assert [b.N for b in result.history if b.role == "batch"] == [150, 300, 700]
+    for b in result.history:
+        alone = solve(one_shot(problem, b.N, b.r))
+        assert b.status == alone.plan.status
+        if alone.solved:
+            assert b.cost == alone.trajectory.cost
+    returned = result.history[result.anytime.returned]
+    assert result.trajectory.cost == min(b.cost for b in result.history if b.cost is not None)
+    alone = solve(one_shot(problem, returned.N, returned.r))
+    assert np.array_equal(result.plan.path, alone.plan.path)
+    rs = [b.r for b in result.history if b.role == "batch"]
+    assert rs == sorted(rs, reverse=True)
+
+
+def test_a_time_limited_run_is_reproduced_by_replaying_its_batch_sizes():
+    problem = load_problem(MAZE).with_planner(time_limit=1.5, seed=2)
+    timed = solve(problem)
+    sizes = [b.N for b in timed.history if b.role == "batch" and b.status != "abandoned"]
+    replay = anytime_solve(problem.with_planner(time_limit=600.0), batches=sizes)
+    done = {(b.index, b.role): b for b in timed.history if b.status != "abandoned"}
+    again = {(b.index, b.role): b for b in replay.history}
+    assert done and all((b.N, b.r, b.cost) == (again[key].N, again[key].r, again[key].cost)
+                        for key, b in done.items())
+    if timed.history[-1].role == "batch" or timed.history[-1].status != "abandoned":
+        assert np.array_equal(timed.plan.path, replay.plan.path)
+    else:  # the deadline took the last probe, which the replay finished
+        assert replay.trajectory.cost <= timed.trajectory.cost
+
+
+def test_a_deadline_stops_the_near_search_at_the_next_block():
+    problem = load_problem(MAZE)
+    states = sample_free(problem, 4000, 0, "uniform").states
+    reports = []
+
+    def hook(message, done=None, total=None):
+        reports.append(done)
+        if done is not None and done >= 2:
+            raise DeadlineError
+
+    with pytest.raises(DeadlineError):
+        neighbours.near_forward(problem.system, states, states, 1.5, same_set=True,
+                                progress=hook)
+    total = len(neighbours._blocks(4000))
+    from dfmt_cli.threads import thread_count
+
+    assert len(reports) <= 3 + thread_count() < total  # the rest was never started
+
+
+def test_a_deadline_reads_the_clock_in_progress_reports_and_edge_checks():
+    past = Deadline.after(-1.0)
+    with pytest.raises(DeadlineError):
+        past.progress(lambda *a: None)("neighbours", 1, 10)
+    with pytest.raises(DeadlineError):
+        past.edges(lambda edges: edges)(np.arange(3))
+    assert Deadline.after(60.0).edges(lambda edges: edges * 2)(np.arange(3)).tolist() == [0, 2, 4]
+
+
+def test_a_budget_too_short_for_any_batch_fails_with_the_reason():
+    result = solve(load_problem(MAZE).with_planner(time_limit=0.001))
+    assert not result.solved and result.trajectory is None
+    assert "time limit of 0.001 s passed before the first batch finished" in result.plan.reason
+    assert [b.status for b in result.history] == ["abandoned"]
+    assert result.anytime.elapsed < 0.5  # abandoned, not waited for (N = 250 needs more)
+    assert any("--time-limit" in h for h in result.hints())
+
+
+def test_a_cached_anytime_solve_plans_on_prefixes_of_the_cache():
+    problem = load_problem(MAZE).with_planner(k0=8.0, time_limit=600.0, seed=3)
+    cache = build_cache(problem.with_planner(samples=900))
+    cached = anytime_solve(problem, cache=cache, batches=(200, 400, 800))
+    free = ~problem.workspace.in_collision(cache.samples)
+    assert np.array_equal(cached.roadmap.samples.states,
+                          cache.samples[free][: cached.roadmap.samples.states.shape[0]])
+    # the same samples (the cache holds the stream's first candidates) and thresholds give
+    # the same plans as without the cache: batch by batch, with no pair steered
+    for b in cached.history:
+        alone = solve(one_shot(problem, b.N, b.r))
+        assert b.status == alone.plan.status and b.cost == (
+            alone.trajectory.cost if alone.solved else None)
+    # no pair of samples was steered: only the start's and the goal centre's own pairs
+    assert cached.counts["cost_evaluations"] == 2 * 800 + 1
+    assert all(b.r <= cache.cost_threshold for b in cached.history)
+
+
+def test_a_cache_smaller_than_the_budget_allows_ends_the_growth():
+    problem = load_problem(MAZE).with_planner(time_limit=30.0)
+    cache = build_cache(problem.with_planner(samples=400))
+    result = solve(problem, cache=cache)
+    assert result.anytime.stopped == "the cache's samples are all used"
+    assert max(b.N for b in result.history) == CacheSamples(problem, cache).limit
+    assert result.solved and result.anytime.elapsed < 30.0
+
+
+def test_history_is_what_the_batches_found_and_when():
+    result = solve(load_problem(MAZE).with_planner(time_limit=2.0))
+    found = [b.found_at for b in result.history if b.found_at is not None]
+    assert found == sorted(found) and found[-1] <= result.anytime.elapsed
+    assert result.anytime.elapsed <= 2.0 + 0.5
+    solved = [b for b in result.history if b.cost is not None]
+    assert result.trajectory.cost == min(b.cost for b in solved)
+    assert math.isclose(sum(b.seconds for b in result.history if b.found_at is not None),
+                        found[-1], rel_tol=1e-6)

@@ -76,6 +76,9 @@ def solve_file(path: Path, overrides: Mapping[str, object], *, cache: Path | Non
             result = solve(problem, cache=cached, progress=progress, max_memory=limit)
         except DfmtError as err:
             raise _in_file(path, err, overrides) from None
+        if result.anytime is not None and overrides.get("samples") is not None:
+            result = replace(result, notes=(*result.notes, "--samples is not used with a time "
+                                            "limit: the anytime solve grows N itself"))
         # the whole command as the clock saw it: start-up, then up to writing the results
         result.wall.update(startup=started, before_writing=since_start())
         return SolveOutcome(result, write_outputs(result, directory, plot=plot, force=True))

@@ -190,8 +190,12 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
     table.add_row("time", ", ".join(f"{k} {v:.3f}s" for k, v in t.items())
                   + f"  (total {sum(t.values()):.3f}s)")
     if result.wall:
+        run = result.anytime
+        solving = "the solve" if run is None else (
+            f"loading the compiled kernels {run.warm_up:.2f}s, planning {run.elapsed:.2f}s "
+            f"(limit {run.time_limit:g}s)")
         table.add_row("wall", f"{since_start():.2f}s for the whole command: start-up and imports "
-                              f"{result.wall['startup']:.2f}s, then the solve, then writing "
+                              f"{result.wall['startup']:.2f}s, then {solving}, then writing "
                               f"{since_start() - result.wall['before_writing']:.2f}s")
     c = result.counts
     table.add_row("counts", f"{c['edges']:,} edges, {c['cost_evaluations']:,} cost evaluations, "

@@ -6,8 +6,8 @@ nothing is computed twice across batches (planning/incremental.py). Batch k's pl
 of a one-shot solve with `samples: N_k` and `cost_threshold: r_k` (tests/planning/
 test_anytime.py), so every entry of the history can be reproduced on its own, and a run is a
 deterministic function of the batch sizes it completed (`batches=` replays them). The sizes
-adapt to the remaining time: N doubles while the next batch is predicted to finish, and the
-last one is sized to fit (`next_size`). A batch that cannot finish is abandoned at the next
+adapt to the remaining time: N quadruples while the next batch is predicted to finish, and
+the last one is sized to fit (`BatchSizes`). A batch that cannot finish is abandoned at the next
 clock reading (planning/deadline.py).
 """
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -25,6 +25,7 @@ from ..errors import DfmtError
 from ..limits import default_max_memory
 from ..progress import Progress, silent
 from ..world.problem import Problem
+from .batches import AnytimeRun, Batch, BatchSizes
 from .budget import check_resolution, check_run
 from .cache import NeighbourCache
 from .collision import CollisionChecker
@@ -36,58 +37,9 @@ from .planners import PLANNERS, variant_label
 from .planners.plan import Tree, failed
 from .roadmap import Roadmap
 from .threshold import CostThreshold
-from .tuning import Observation, degree_threshold, rule_for
+from .tuning import PROBE_SAMPLES, Observation, degree_threshold, rule_for
 
-FIRST_BATCH = 250  # N of the first batch (README, "Anytime planning": measured)
-GROWTH = 4.0  # N at most quadruples from batch to batch
-MIN_GROWTH = 1.25  # a last batch smaller than this much growth is not started
-SAFETY = 1.5  # how pessimistic the prediction of the next batch's seconds is (measured)
 _WARMED: set[tuple[Any, ...]] = set()
-
-
-@dataclass(frozen=True)
-class Batch:
-    """One entry of the history: a plan on the first N samples at threshold r."""
-
-    index: int
-    N: int
-    r: float
-    k0: float | None  # the neighbour-count constant the threshold was set for
-    role: str  # "batch", or "probe": the same samples at half the neighbour count
-    status: str  # "solved" | "failed" | "abandoned"
-    cost: float | None
-    found_at: float | None  # seconds since planning started, when the plan was complete
-    seconds: float  # what this plan took
-    edges: int
-    cost_evaluations: int  # new exact cost evaluations (carried pairs cost none)
-    collision_checks: int  # edges rolled out and checked (carried verdicts cost none)
-
-    def record(self) -> dict[str, Any]:
-        return {"batch": self.index, "role": self.role, "N": self.N, "r": self.r,
-                "k0": self.k0, "status": self.status, "cost": self.cost,
-                "found_at": None if self.found_at is None else round(self.found_at, 4),
-                "seconds": round(self.seconds, 4), "edges": self.edges,
-                "cost_evaluations": self.cost_evaluations,
-                "collision_checks": self.collision_checks}
-
-
-@dataclass(frozen=True)
-class AnytimeRun:
-    """How an anytime solve went: its budget, every plan it made, which one it returned."""
-
-    time_limit: float
-    history: tuple[Batch, ...]
-    returned: int | None  # position in `history` of the returned plan
-    stopped: str  # why no further batch ran
-    elapsed: float  # seconds from the start of planning to the return
-    warm_up: float  # seconds spent loading the compiled kernels before the clock started
-    notes: tuple[str, ...] = ()
-
-    def record(self) -> dict[str, Any]:
-        return {"time_limit": self.time_limit, "stopped": self.stopped,
-                "returned": self.returned, "elapsed": round(self.elapsed, 4),
-                "overrun": round(max(0.0, self.elapsed - self.time_limit), 4),
-                "warm_up": round(self.warm_up, 4)}
 
 
 def warm_up(problem: Problem) -> float:
@@ -121,48 +73,6 @@ class _Best:
     cost: float = math.inf
 
 
-@dataclass
-class _Sizes:
-    """The batch sizes: `FIRST_BATCH`, then doubling, the last one sized to fit the time left
-    from the last batch's measured seconds per new pair and per edge."""
-
-    limit: int | None
-    replay: Sequence[int] | None
-    fits: list[tuple[float, float]] = field(default_factory=list)  # (per new pair, per edge)
-
-    def first(self) -> int:
-        N = self.replay[0] if self.replay else FIRST_BATCH
-        return N if self.limit is None else min(N, self.limit)
-
-    def learn(self, old: int, N: int, degree: float, neighbours: float, rest: float) -> None:
-        new_pairs = max(degree * (N - old * old / N), 1.0)
-        self.fits.append((neighbours / new_pairs, rest / max(degree * N, 1.0)))
-
-    def next(self, k: int, N: int, degree: float, remaining: float) -> int | None:
-        """The next N, or None to stop; `degree` is the next batch's mean Near⁺ count at N
-        samples (it grows like k₀ log N). A batch is predicted from the last one's seconds
-        per new pair and per edge, `SAFETY` times over: the cost per pair grows with N
-        (caches), and a batch that runs into the deadline is wasted whole."""
-        if self.replay is not None:
-            return self.replay[k] if k < len(self.replay) else None
-        if self.limit is not None and self.limit <= N:
-            return None
-        top = int(GROWTH * N) if self.limit is None else min(int(GROWTH * N), self.limit)
-        a, b = self.fits[-1]
-
-        def seconds(M: int) -> float:
-            d = degree * math.log(M) / math.log(N)
-            return SAFETY * (a * d * (M - N * N / M) + b * d * M)
-
-        if seconds(top) <= remaining:
-            return top
-        lo, hi = N, top  # the largest M that fits, by bisection
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            lo, hi = (mid, hi) if seconds(mid) <= remaining else (lo, mid)
-        return lo if lo >= MIN_GROWTH * N else None
-
-
 def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
                   batches: Sequence[int] | None = None, progress: Progress = silent,
                   max_memory: int | None = None) -> Any:
@@ -172,11 +82,14 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
     from .solver import SolveResult, closest_reached
 
     check_resolution(problem)
+    if batches is not None and (not batches or min(batches) < 2 or
+                                any(np.diff(batches) <= 0)):
+        raise ValueError(f"batches must be increasing sample counts of at least 2: {batches}")
     limit = default_max_memory() if max_memory is None else max_memory
     run = _Run(problem, cache, progress)
     warm = warm_up(problem)
     run.start(time.perf_counter())
-    sizes = _Sizes(run.samples.limit, batches)
+    sizes = BatchSizes(run.samples.limit, batches)
     N, k = sizes.first(), 0
     stopped = "the deadline passed"
     while True:
@@ -207,7 +120,11 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
                         elapsed, warm, tuple(run.notes))
     roadmap, plan = best.roadmap, best.plan
     if roadmap is None:
-        roadmap, plan = _empty(problem, run.growing, stopped)
+        roadmap, plan = _empty(problem, run.growing)
+    elif not plan.solved:
+        plan = replace(plan, reason=f"no batch found a path before the time limit of "
+                                    f"{problem.planner.time_limit:g} s; the last, N = "
+                                    f"{roadmap.samples.states.shape[0]:,}: {plan.reason}")
     counts = {
         "samples": int(roadmap.samples.states.shape[0]),
         "samples_drawn": int(roadmap.samples.drawn),
@@ -227,7 +144,7 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
                        else closest_reached(problem, roadmap, plan), anytime=record)
 
 
-def _empty(problem: Problem, growing: GrowingRoadmap, stopped: str) -> tuple[Roadmap, Any]:
+def _empty(problem: Problem, growing: GrowingRoadmap) -> tuple[Roadmap, Any]:
     """No batch completed: the start (and goal centre) alone, and a failed plan saying so."""
     from .sampling import SampleSet
 
@@ -296,15 +213,18 @@ class _Run:
             r_known = self.growing.r if k else self.cache.cost_threshold
             th = self.rule.next(N, r_known, costs, known, sample_set, self.seen)
         r = min(th.value, self.growing.r)
-        if self.cache is not None:
-            r = min(r, self.cache.cost_threshold)
+        if self.cache is not None and r > self.cache.cost_threshold:
+            r = self.cache.cost_threshold
+            if k == 0:
+                self.notes.append(f"the cache holds the pairs below its r = {r:.6g} only: "
+                                  f"every batch uses at most that, not {th.value:.6g}")
         return CostThreshold(r, th.mode, th.details)
 
     def cache_costs(self, N: int) -> np.ndarray:
         """c* of the cached pairs among the first N samples (the first batch's calibration)."""
         return self.samples.new_pairs(0, N, self.cache.cost_threshold, silent).cost
 
-    def batch(self, k: int, N: int, sizes: _Sizes) -> Batch:
+    def batch(self, k: int, N: int, sizes: BatchSizes) -> Batch:
         """Plan batch k on the first N samples (and its probe); returns its main entry."""
         t = time.perf_counter()
         old = self.growing.N
@@ -315,26 +235,27 @@ class _Run:
         t = self._phase("cost_threshold", t)
         self.deadline.check()
         self.progress(f"batch {k + 1}: N = {N:,}, neighbours ({th.describe()})")
+        t_work = t  # the batch's work from here (the first threshold's calibration is one-off)
         evaluated = self.growing.grow(N, th.value, self.hook, self.deadline.check)
-        t_nb = time.perf_counter() - t
         t = self._phase("neighbours", t)
         self.deadline.check()
         roadmap = self.growing.roadmap(th, {})
         self.deadline.check()
         main = self.plan(k, "batch", roadmap, evaluated, t)
-        sizes.learn(old, N, main.edges / N, t_nb, time.perf_counter() - t)
         probe = None
         k0 = th.details.get("k0")
         # the rule compares the probe with the gain since the last solved batch: none yet,
         # nothing to compare (and the choice does not depend on the clock: replays agree)
         earlier = any(math.isfinite(o.cost) for o in self.seen)
-        if self.rule.probes and main.status == "solved" and k0 and earlier:
+        if self.rule.probes and main.status == "solved" and k0 and earlier and \
+                N >= PROBE_SAMPLES:
             r_half = degree_threshold(self.growing.sample_costs(), N, N, k0 / 2)
             if r_half is not None and r_half < th.value:
                 keep = np.flatnonzero(self.growing.edges.cost < r_half)
                 half = CostThreshold(r_half, th.mode, {**th.details, "k0": k0 / 2})
                 probe = self.plan(k, "probe", _restricted(roadmap, half, keep), 0,
                                   time.perf_counter(), full=roadmap, keep=keep)
+        sizes.learn(old, N, main.edges / N, time.perf_counter() - t_work)
         self.seen.append(Observation(N, k0 if k0 else math.nan, self.best.cost,
                                      _finite(main.cost),
                                      _finite(probe.cost if probe is not None else None)))

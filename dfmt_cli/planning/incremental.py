@@ -109,10 +109,10 @@ class CacheSamples(StreamSamples):
         self.positions = np.flatnonzero(free)
         self.states = cache.samples[self.positions]
         self.limit = int(self.positions.size)
-        self.index = np.full(cache.num_samples, -1, dtype=np.int64)  # cache row → sample
-        self.index[self.positions] = np.arange(self.positions.size)
-        self.rows = np.repeat(np.arange(cache.num_samples, dtype=np.int64),
-                              np.diff(cache.indptr))
+        index = np.full(cache.num_samples, -1, dtype=np.int64)  # cache row → sample
+        index[self.positions] = np.arange(self.positions.size)
+        rows = np.repeat(np.arange(cache.num_samples, dtype=np.int64), np.diff(cache.indptr))
+        self.i, self.j = index[rows], index[cache.indices]  # each cached pair, as samples
 
     def ensure(self, N: int) -> None:
         if self.limit < N:
@@ -121,7 +121,7 @@ class CacheSamples(StreamSamples):
     def new_pairs(self, old: int, new: int, r: float, progress: Progress) -> PairSet:
         if r > self.cache.cost_threshold:
             raise ValueError("a cache holds the pairs below its own threshold only")
-        i, j = self.index[self.rows], self.index[self.cache.indices]
+        i, j = self.i, self.j
         keep = (i >= 0) & (j >= 0) & (i < new) & (j < new) & ((i >= old) | (j >= old))
         keep &= self.cache.cost < r
         return PairSet(i[keep], j[keep], self.cache.cost[keep], self.cache.tau[keep])

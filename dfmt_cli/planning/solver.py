@@ -19,7 +19,7 @@ from ..errors import DfmtError
 from ..progress import Progress, silent
 from ..world.problem import Problem
 from ..world.settings import PlannerConfig
-from .anytime import AnytimeRun, Batch
+from .batches import AnytimeRun, Batch
 from .budget import check_resolution
 from .cache import NeighbourCache
 from .collision import CollisionChecker

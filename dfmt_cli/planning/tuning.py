@@ -115,6 +115,9 @@ class Theorem(Rule):
 
 # The self-tuning rule's constants (measured on the shipped problems, README "Anytime"):
 TUNE_STEP = math.sqrt(2.0)  # k moves by this factor per batch
+# Below this N the probe cost 10–30 % of a batch (its search is mostly per-call overhead) and
+# its comparison was too lumpy to steer k (measured on the maze, README "Anytime")
+PROBE_SAMPLES = 2000
 AO_SAMPLES = 1_000_000  # beyond this N the neighbour count grows like log² N (README)
 
 
@@ -144,17 +147,19 @@ class SelfTuning(Rule):
         return bool(seen) and not math.isfinite(seen[-1].best_cost)  # no path yet
 
     def advance(self, seen: list[Observation]) -> None:
-        if seen and math.isfinite(seen[-1].best_cost):
-            last = seen[-1]
-            solved = [o for o in seen if math.isfinite(o.cost)]
-            if len(solved) >= 2 and solved[-1] is last:
-                a = solved[-2]
-                self.gains.append((a.cost - last.cost) / math.log2(last.N / a.N))
-            gain_samples = float(np.mean(self.gains[-2:])) if self.gains else math.inf
-            loss_neighbours = last.probe_cost - last.cost  # of halving k at this N
-            self.k = self.k / TUNE_STEP if loss_neighbours < gain_samples else (
-                self.k * TUNE_STEP)
-            self.k = min(max(self.k, self.k_min), self.k_max)
+        last = seen[-1] if seen else None
+        if last is None or not math.isfinite(last.cost):
+            return
+        solved = [o for o in seen if math.isfinite(o.cost)]
+        if len(solved) >= 2:
+            a = solved[-2]
+            self.gains.append((a.cost - last.cost) / math.log2(last.N / a.N))
+        if not (self.gains and math.isfinite(last.probe_cost)):
+            return  # nothing to compare: k stays
+        gain_samples = float(np.mean(self.gains[-2:]))  # per doubling of N
+        loss_neighbours = last.probe_cost - last.cost  # of halving k at this N
+        self.k *= TUNE_STEP if loss_neighbours > gain_samples else 1 / TUNE_STEP
+        self.k = min(max(self.k, self.k_min), self.k_max)
 
 
 def ao_factor(N: int) -> float:

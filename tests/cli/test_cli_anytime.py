@@ -23,17 +23,17 @@ def run(*args: object):
     return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
 
 
-@pytest.mark.parametrize("problem,extra", [
-    (MAZE, ()), (MAZE, ("--algorithm", "dprm", "--connection", "fixed", "--tau", "0.8")),
-    (Path("problems/cw_rendezvous.yaml"), ())])
+@pytest.mark.parametrize("problem,limit,extra", [
+    (MAZE, 1.5, ()), (MAZE, 1.5, ("--algorithm", "dprm", "--connection", "fixed", "--tau", "0.8")),
+    (Path("problems/cw_rendezvous.yaml"), 6.0, ())])  # its first batch's τ* search takes ~1 s
 def test_a_time_limited_solve_is_an_ordinary_verifiable_trajectory_with_its_history(
-        tmp_path, problem, extra):
+        tmp_path, problem, limit, extra):
     out = tmp_path / "out"
-    res = run("solve", problem, "--time-limit", "1.5", "--out", out, "--no-plot", *extra)
+    res = run("solve", problem, "--time-limit", limit, "--out", out, "--no-plot", *extra)
     assert res.exit_code == 0, res.output
     doc = json.loads((out / "trajectory.json").read_text())
     check_trajectory(doc, problem)  # the oracle, dfmt verify and the steering core agree
-    assert doc["problem"]["planner"]["time_limit"] == 1.5
+    assert doc["problem"]["planner"]["time_limit"] == limit
     history, run_ = doc["history"], doc["anytime"]
     returned = history[run_["returned"]]
     assert returned["status"] == "solved" and returned["cost"] == doc["cost"]
@@ -41,7 +41,7 @@ def test_a_time_limited_solve_is_an_ordinary_verifiable_trajectory_with_its_hist
     assert returned["N"] == doc["resolved"]["samples"]
     assert returned["r"] == doc["cost_threshold"]["value"]
     assert all(set(h) >= {"N", "r", "cost", "found_at", "status"} for h in history)
-    assert run_["time_limit"] == 1.5 and run_["elapsed"] <= 1.5 + run_["overrun"] + 1e-9
+    assert run_["time_limit"] == limit and run_["elapsed"] <= limit + run_["overrun"] + 1e-9
     assert "anytime" in res.output and "← returned" in res.output
 
 
@@ -99,3 +99,20 @@ def test_a_bad_time_limit_in_a_file_names_the_file_and_field(tmp_path):
     path.write_text(yaml.safe_dump(data))
     res = run("solve", path, "--out", tmp_path / "out")
     assert res.exit_code == 2 and "planner.time_limit" in res.output and "bad.yaml" in res.output
+
+
+def test_a_cached_time_limited_solve_grows_on_the_cache_and_says_so(tmp_path):
+    cache = tmp_path / "cache.npz"
+    built = run("cache", "build", MAZE, "--samples", "800", "--out", cache)
+    assert built.exit_code == 0, built.output
+    out = tmp_path / "out"
+    res = run("solve", MAZE, "--cache", cache, "--time-limit", "5", "--samples", "300",
+              "--out", out, "--no-plot")
+    assert res.exit_code == 0, res.output
+    doc = json.loads((out / "trajectory.json").read_text())
+    check_plan(doc, MAZE)
+    assert doc["anytime"]["stopped"] == "the cache's samples are all used"
+    assert any("in cache order, are the growing sample set" in n for n in doc["notes"])
+    assert any("--samples is not used with a time limit" in n for n in doc["notes"])
+    info = json.loads(run("cache", "info", cache, "--json").output)
+    assert all(h["r"] <= info["depends_on"]["r"] for h in doc["history"])

@@ -1,0 +1,120 @@
+"""The batches of an anytime solve (planning/anytime.py): how large each one is, and the
+history records of the plans they made."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+FIRST_BATCH = 250  # N of the first batch: ~0.1 s on the shipped problems' systems
+GROWTH = 4.0  # N at most quadruples from batch to batch
+MIN_GROWTH = 1.25  # a last batch smaller than this much growth is not started
+SAFETY = 1.2  # how pessimistic the prediction of the next batch's seconds is
+
+
+@dataclass(frozen=True)
+class Batch:
+    """One entry of the history: a plan on the first N samples at threshold r."""
+
+    index: int
+    N: int
+    r: float
+    k0: float | None  # the neighbour-count constant the threshold was set for
+    role: str  # "batch", or "probe": the same samples at half the neighbour count
+    status: str  # "solved" | "failed" | "abandoned"
+    cost: float | None
+    found_at: float | None  # seconds since planning started, when the plan was complete
+    seconds: float  # what this plan took
+    edges: int
+    cost_evaluations: int  # new exact cost evaluations (carried pairs cost none)
+    collision_checks: int  # edges rolled out and checked (carried verdicts cost none)
+
+    def record(self) -> dict[str, Any]:
+        return {"batch": self.index, "role": self.role, "N": self.N, "r": self.r,
+                "k0": self.k0, "status": self.status, "cost": self.cost,
+                "found_at": None if self.found_at is None else round(self.found_at, 4),
+                "seconds": round(self.seconds, 4), "edges": self.edges,
+                "cost_evaluations": self.cost_evaluations,
+                "collision_checks": self.collision_checks}
+
+
+@dataclass(frozen=True)
+class AnytimeRun:
+    """How an anytime solve went: its budget, every plan it made, which one it returned."""
+
+    time_limit: float
+    history: tuple[Batch, ...]
+    returned: int | None  # position in `history` of the returned plan
+    stopped: str  # why no further batch ran
+    elapsed: float  # seconds from the start of planning to the return
+    warm_up: float  # seconds spent loading the compiled kernels before the clock started
+    notes: tuple[str, ...] = ()
+
+    def record(self) -> dict[str, Any]:
+        return {"time_limit": self.time_limit, "stopped": self.stopped,
+                "returned": self.returned, "elapsed": round(self.elapsed, 4),
+                "overrun": round(max(0.0, self.elapsed - self.time_limit), 4),
+                "warm_up": round(self.warm_up, 4)}
+
+
+@dataclass
+class BatchSizes:
+    """The batch sizes: `FIRST_BATCH`, then `GROWTH` times more while the next batch is
+    predicted to finish, the last one sized to fit the time left.
+
+    A batch's seconds are modelled as c + a·W, W its work in pairs (new pairs evaluated and
+    edges searched), fitted by least squares to the batches so far: small batches are mostly
+    fixed cost (forests, calls), so a rate taken from the last batch alone would be far too
+    pessimistic for the next. After the first batch only, half of its time is taken as fixed.
+    The prediction is `SAFETY` times the fit: a batch cut by the deadline is wasted whole."""
+
+    limit: int | None
+    replay: Sequence[int] | None
+    fits: list[tuple[float, float]] = field(default_factory=list)  # (work W, seconds)
+
+    def first(self) -> int:
+        N = self.replay[0] if self.replay else FIRST_BATCH
+        return N if self.limit is None else min(N, self.limit)
+
+    @staticmethod
+    def work(old: int, N: int, degree: float) -> float:
+        """New pairs (those with a new sample: N·d − old²·d/N) and edges searched (N·d)."""
+        return degree * (N - old * old / N) + degree * N
+
+    def learn(self, old: int, N: int, degree: float, seconds: float) -> None:
+        self.fits.append((self.work(old, N, degree), seconds))
+
+    def model(self) -> tuple[float, float]:
+        """(c, a) of seconds = c + a·W."""
+        W, t = (np.array(v, dtype=float) for v in zip(*self.fits, strict=True))
+        if W.size == 1:
+            return 0.5 * t[0], 0.5 * t[0] / max(W[0], 1.0)
+        a, c = np.polyfit(W, t, 1)
+        if c < 0 or a <= 0:  # no fixed part to speak of: a rate through the origin
+            return 0.0, float(np.dot(W, t) / np.dot(W, W))
+        return float(c), float(a)
+
+    def next(self, k: int, N: int, degree: float, remaining: float) -> int | None:
+        """The next N, or None to stop; `degree` is the next batch's mean Near⁺ count at N
+        samples (it grows like k₀ log N)."""
+        if self.replay is not None:
+            return self.replay[k] if k < len(self.replay) else None
+        if self.limit is not None and self.limit <= N:
+            return None
+        top = int(GROWTH * N) if self.limit is None else min(int(GROWTH * N), self.limit)
+        c, a = self.model()
+
+        def seconds(M: int) -> float:
+            return SAFETY * (c + a * self.work(N, M, degree * math.log(M) / math.log(N)))
+
+        if seconds(top) <= remaining:
+            return top
+        lo, hi = N, top  # the largest M that fits, by bisection
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            lo, hi = (mid, hi) if seconds(mid) <= remaining else (lo, mid)
+        return lo if lo >= MIN_GROWTH * N else None

@@ -60,7 +60,7 @@ OUT_DIRECTORY = typer.Option(None, "--out", "-o", help="Output directory.",
                              show_default="outputs/<problem name>")
 TIME_LIMITS = typer.Option(None, help="Comma-separated time budgets (s): every variant under "
                            "each, and the self-tuning anytime solve.", show_default="none")
-K0S = typer.Option(None, "--k0s", help="Comma-separated k0 grid of the fixed-N solves.")
+K0S = typer.Option(None, "--k0s", help="k0 grid of the fixed-N solves: 4,8,16", show_default="none")
 
 
 @command(app, "solve", "dfmt solve problems/maze_di.yaml --samples 4000 --out outputs/maze_4000")

@@ -91,13 +91,14 @@ def plot_all(summary: list[dict], directory: Path, title: str) -> list[Path]:
 
 _SIZE_COLOURS = ("tab:purple", "tab:green", "tab:orange", "tab:red", "tab:brown", "tab:pink",
                  "tab:olive", "tab:cyan", "tab:gray")
+_K0_MARKERS = ("o", "s", "^", "D", "v", "P")
 
 
 def plot_budgets(summary: list[dict], directory: Path, title: str) -> list[Path]:
     """cost_vs_budget.png and success_vs_budget.png (bench/budgets.py): one panel per planner
-    variant; each fixed (N, k0) a thin line (colour: N, dashes: k0; in the cost panel only
-    under the budgets where every run finished), the best fixed cell under each budget a
-    dashed black line, the anytime solve a thick line of its own (mean ± 1 SE)."""
+    variant; each fixed (N, k0) a thin line (colour: N, dashes and markers: k0; in the cost
+    panel only under the budgets where every run finished), the best fixed cell under each
+    budget a dashed black line, the anytime solve a thick line of its own (mean ± 1 SE)."""
     from matplotlib.ticker import NullFormatter
 
     from .budgets import _by
@@ -121,14 +122,17 @@ def plot_budgets(summary: list[dict], directory: Path, title: str) -> list[Path]
         for ax, (panel, cells) in zip(axes, panels.items(), strict=True):
             for (_, N), rows in _by([c for c in cells if c["kind"] == "fixed"],
                                     lambda c: (c["variant"], c["N"])).items():
+                k0 = str(rows[0]["k0"])
                 rows = sorted((r for r in rows if not cost or r["success_rate"] == 1.0),
                               key=lambda r: r["budget"])
-                k0 = str(rows[0]["k0"]) if rows else ""
-                named = f"N = {N}" + (f", k0 = {float(k0):g}" if k0 else "")
+                if not rows:
+                    continue  # no budget in which every run finished
+                j = k0s.index(k0)
                 ax.plot([r["budget"] for r in rows], [_nan(r[key]) for r in rows],
                         color=_SIZE_COLOURS[sizes.index(N) % len(_SIZE_COLOURS)], alpha=0.7,
-                        lw=1.2, marker=".", linestyle=dashes[k0s.index(k0) % len(dashes)]
-                        if k0 in k0s else "-", label=named)
+                        lw=1.2, marker=_K0_MARKERS[j % len(_K0_MARKERS)], markersize=4,
+                        linestyle=dashes[j % len(dashes)],
+                        label=f"N = {N}" + (f", k0 = {float(k0):g}" if k0 else ""))
             best = sorted([c for c in cells if c["best_fixed"]], key=lambda c: c["budget"])
             if best and cost:
                 ax.plot([b["budget"] for b in best], [b["cost_mean"] for b in best], "k--",

@@ -25,6 +25,7 @@ from ..errors import DfmtError
 from ..limits import default_max_memory
 from ..progress import Progress, silent
 from ..world.problem import Problem
+from ..world.settings import TIME_LIMIT_RANGE
 from .batches import AnytimeRun, Batch, BatchSizes
 from .budget import check_resolution, check_run
 from .cache import NeighbourCache
@@ -74,10 +75,11 @@ class _Best:
 
 
 def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
-                  batches: Sequence[int] | None = None, progress: Progress = silent,
-                  max_memory: int | None = None) -> Any:
+                  batches: Sequence[int] | None = None, last_probe: bool = True,
+                  progress: Progress = silent, max_memory: int | None = None) -> Any:
     """Plan within `problem.planner.time_limit` seconds (module docstring); returns a
-    SolveResult with `anytime` set. `batches` replays given batch sizes (no sizing by time).
+    SolveResult with `anytime` set. `batches` replays given batch sizes (no sizing by time);
+    `last_probe=False` then leaves out the last batch's probe (one the deadline cut: `replay`).
     The budget counts from the end of `warm_up`."""
     from .solver import SolveResult, closest_reached
 
@@ -87,6 +89,7 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
         raise ValueError(f"batches must be increasing sample counts of at least 2: {batches}")
     limit = default_max_memory() if max_memory is None else max_memory
     run = _Run(problem, cache, progress)
+    run.no_probe = None if last_probe or not batches else len(batches) - 1
     warm = warm_up(problem)
     run.start(time.perf_counter())
     sizes = BatchSizes(run.samples.limit, batches)
@@ -144,6 +147,23 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
                        else closest_reached(problem, roadmap, plan), anytime=record)
 
 
+def replay(problem: Problem, history: Sequence[Batch | dict[str, Any]], *,
+           cache: NeighbourCache | None = None, progress: Progress = silent) -> Any:
+    """The time-limited solve whose `history` this is (`result.history`, or the `history`
+    records of its trajectory.json), again without the clock: the batches it completed, and
+    the last one's probe only if that finished, so the same plans and the same returned path,
+    bit for bit (a run depends on the clock only through them)."""
+    entries = [b.record() if isinstance(b, Batch) else b for b in history]
+    done = [e for e in entries if e["status"] != "abandoned"]
+    sizes = [e["N"] for e in done if e["role"] == "batch"]
+    if not sizes:
+        raise ValueError("no batch of this history finished: there is nothing to replay")
+    cut = entries[-1]["role"] == "probe" and entries[-1]["status"] == "abandoned"
+    unlimited = replace(problem.planner, time_limit=TIME_LIMIT_RANGE[1])  # no deadline
+    return anytime_solve(replace(problem, planner=unlimited), cache=cache, batches=sizes,
+                         last_probe=not cut, progress=progress)
+
+
 def _empty(problem: Problem, growing: GrowingRoadmap) -> tuple[Roadmap, Any]:
     """No batch completed: the start (and goal centre) alone, and a failed plan saying so."""
     from .sampling import SampleSet
@@ -173,6 +193,7 @@ class _Run:
         self.checker = CollisionChecker(problem.system, problem.bounds, problem.workspace,
                                         problem.collision_resolution)
         self.history: list[Batch] = []
+        self.no_probe: int | None = None  # a batch whose probe is left out (a replay's last)
         self.seen: list[Observation] = []
         self.best = _Best()
         self.timing: dict[str, float] = {}
@@ -248,7 +269,7 @@ class _Run:
         # nothing to compare (and the choice does not depend on the clock: replays agree)
         earlier = any(math.isfinite(o.cost) for o in self.seen)
         if self.rule.probes and main.status == "solved" and k0 and earlier and \
-                N >= PROBE_SAMPLES:
+                N >= PROBE_SAMPLES and k != self.no_probe:
             r_half = degree_threshold(self.growing.sample_costs(), N, N, k0 / 2)
             if r_half is not None and r_half < th.value:
                 keep = np.flatnonzero(self.growing.edges.cost < r_half)

@@ -192,7 +192,10 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
     SampleFree draws N samples of M_free, the cost threshold r sets the Near⁺/Near⁻ sets of
     the optimal (or fixed-τ) connections c*(x, y) < r (Section V), the planner searches them
     with lazy CollisionFree checks, and the path's trajectory π*[x₀, …, x_K] (eqns optu and
-    exptraj) is re-checked at a 10× finer collision resolution.
+    exptraj) is re-checked at a 10× finer collision resolution. With the setting
+    `time_limit` (and no `roadmap`), the planner runs in batches of growing N within that many
+    seconds and returns the cheapest path found (planning/anytime.py; README, "Anytime
+    planning"); ``result.history`` lists the batches.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The cost threshold of each anytime batch (planning/anytime.py), and the batch sizes.
+"""The cost threshold of each anytime batch (planning/anytime.py): the rules the settings choose.
 
 Every rule gives r_k ≤ r_{k−1}: a batch keeps the pairs found before by filtering them
 (planning/incremental.py), so the threshold may shrink but never grow.
@@ -113,25 +113,27 @@ class Theorem(Rule):
         return CostThreshold(min(th.value, r_old), self.mode, th.details)
 
 
-# The self-tuning rule's constants (measured on the shipped problems, README "Anytime"):
+# The self-tuning rule's constants (README, "Anytime planning"):
 TUNE_STEP = math.sqrt(2.0)  # k moves by this factor per batch
 # Below this N the probe cost 10–30 % of a batch (its search is mostly per-call overhead) and
-# its comparison was too lumpy to steer k (measured on the maze, README "Anytime")
+# its comparison was too lumpy to steer k (measured on the maze)
 PROBE_SAMPLES = 2000
 AO_SAMPLES = 1_000_000  # beyond this N the neighbour count grows like log² N (README)
 
 
 class SelfTuning(Rule):
-    """k per batch from a paired probe (README, "Anytime planning"): each solved batch also
-    plans on its own samples at half the neighbour count; when halving the neighbours lost
-    less than a doubling of N has been gaining, neighbours are traded for samples (k ÷ √2),
-    otherwise the other way (k × √2), within [k_min, k_max]; k stays at its wide start value
-    until a first path is found."""
+    """k per batch from a paired probe (README, "Anytime planning"): a solved batch of at
+    least `PROBE_SAMPLES` samples, after an earlier solved one, also plans on its own samples
+    at half the neighbour count; when halving the neighbours lost less than a doubling of N
+    has been gaining, neighbours are traded for samples (k ÷ √2), otherwise the other way
+    (k × √2), within [k_min, k_max]. Until a first path is found the threshold is held."""
 
     mode = "tuned"
     probes = True
 
-    START, LOW, HIGH = 1.0, 1.0, 4.0  # k's start and bounds, in units of the default k₀
+    # k's start and bounds, in units of the default k₀: below it, the maze's costs were worse
+    # at equal time (README, "Cost threshold"); up to 4× (32 there, about FMT*'s 2^D̃e/D̃ = 29)
+    START, LOW, HIGH = 1.0, 1.0, 4.0
 
     def __init__(self, problem: Problem) -> None:
         base = default_k0(problem.system)

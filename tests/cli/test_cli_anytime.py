@@ -6,11 +6,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from typer.testing import CliRunner
 
+from dfmt_cli import load_problem
 from dfmt_cli.cli import app
+from dfmt_cli.planning.anytime import replay
 
 from ..oracles import check_plan
 from .test_cli_solve import check_trajectory
@@ -24,7 +27,7 @@ def run(*args: object):
 
 
 @pytest.mark.parametrize("problem,limit,extra", [
-    (MAZE, 1.5, ()), (MAZE, 1.5, ("--algorithm", "dprm", "--connection", "fixed", "--tau", "0.8")),
+    (MAZE, 1.0, ()), (MAZE, 1.5, ("--algorithm", "dprm", "--connection", "fixed", "--tau", "0.8")),
     (Path("problems/cw_rendezvous.yaml"), 6.0, ())])  # its first batch's τ* search takes ~1 s
 def test_a_time_limited_solve_is_an_ordinary_verifiable_trajectory_with_its_history(
         tmp_path, problem, limit, extra):
@@ -56,6 +59,21 @@ def test_the_returned_batch_is_reproduced_by_a_one_shot_solve_of_its_n_and_r(tmp
     assert res.exit_code == 0, res.output
     alone = json.loads((again / "trajectory.json").read_text())
     assert alone["cost"] == doc["cost"] and alone["waypoints"] == doc["waypoints"]
+
+
+def test_replaying_the_written_history_reproduces_the_returned_path_bit_for_bit(tmp_path):
+    out = tmp_path / "timed"
+    res = run("solve", MAZE, "--time-limit", "1", "--out", out, "--no-plot")
+    assert res.exit_code == 0, res.output
+    doc = json.loads((out / "trajectory.json").read_text())
+    check_plan(doc, MAZE)
+    again = replay(load_problem(MAZE), doc["history"])  # the same batches, no clock
+    finished = [h for h in doc["history"] if h["status"] != "abandoned"]
+    assert [b.record()["N"] for b in again.history] == [h["N"] for h in finished]
+    assert [(b.r, b.cost) for b in again.history] == [(h["r"], h["cost"]) for h in finished]
+    assert again.trajectory.cost == doc["cost"]
+    assert np.array_equal(again.trajectory.waypoints, np.array(doc["waypoints"]))
+    assert again.anytime.returned == doc["anytime"]["returned"]
 
 
 def test_a_time_limit_in_the_problem_file_is_the_same_as_the_option(tmp_path):

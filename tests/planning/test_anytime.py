@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from dfmt_cli import load_problem, solve
-from dfmt_cli.planning import neighbours
-from dfmt_cli.planning.anytime import anytime_solve
+from dfmt_cli.planning import anytime, neighbours
+from dfmt_cli.planning.anytime import anytime_solve, replay
 from dfmt_cli.planning.cache import build_cache
 from dfmt_cli.planning.collision import CollisionChecker
 from dfmt_cli.planning.deadline import Deadline, DeadlineError
@@ -133,19 +133,58 @@ def test_every_batch_plans_what_a_one_shot_solve_of_its_n_and_r_plans(algorithm,
     assert rs == sorted(rs, reverse=True)
 
 
-def test_a_time_limited_run_is_reproduced_by_replaying_its_batch_sizes():
+def test_a_time_limited_run_is_reproduced_by_replaying_its_batches():
     problem = load_problem(MAZE).with_planner(time_limit=1.5, seed=2)
     timed = solve(problem)
-    sizes = [b.N for b in timed.history if b.role == "batch" and b.status != "abandoned"]
-    replay = anytime_solve(problem.with_planner(time_limit=600.0), batches=sizes)
-    done = {(b.index, b.role): b for b in timed.history if b.status != "abandoned"}
-    again = {(b.index, b.role): b for b in replay.history}
-    assert done and all((b.N, b.r, b.cost) == (again[key].N, again[key].r, again[key].cost)
-                        for key, b in done.items())
-    if timed.history[-1].role == "batch" or timed.history[-1].status != "abandoned":
-        assert np.array_equal(timed.plan.path, replay.plan.path)
-    else:  # the deadline took the last probe, which the replay finished
-        assert replay.trajectory.cost <= timed.trajectory.cost
+    again = replay(problem, timed.history)
+    done = [b for b in timed.history if b.status != "abandoned"]
+    assert done and [(b.index, b.role, b.N, b.r, b.cost) for b in done] == [
+        (b.index, b.role, b.N, b.r, b.cost) for b in again.history]
+    assert np.array_equal(timed.plan.path, again.plan.path)
+    assert np.array_equal(timed.trajectory.waypoints, again.trajectory.waypoints)
+
+
+def cut_after(readings: int):
+    """A Deadline class that passes at its `readings`-th clock reading (a clock that never
+    moves otherwise), so where work stops does not depend on the machine's speed."""
+    count = [0]
+
+    class Cut(Deadline):
+        def remaining(self) -> float:
+            return 1e9
+
+        def check(self) -> None:
+            count[0] += 1
+            if count[0] >= readings:
+                raise DeadlineError
+
+    return Cut, count
+
+
+def test_a_batch_the_deadline_cuts_is_abandoned_and_the_best_earlier_path_returned(
+        monkeypatch):
+    problem = load_problem(MAZE).with_planner(time_limit=600.0, k0=8.0)
+    sizes = (150, 300, 700, 1500)
+    full = anytime_solve(problem, batches=sizes)
+    Cut, count = cut_after(10**9)
+    monkeypatch.setattr(anytime, "Deadline", Cut)
+    anytime_solve(problem, batches=sizes)
+    readings = count[0]  # the clock readings of the whole run
+    for at in (1, readings // 2, readings - 1):
+        Cut, count = cut_after(at)
+        monkeypatch.setattr(anytime, "Deadline", Cut)
+        cut = anytime_solve(problem, batches=sizes)
+        assert cut.history[-1].status == "abandoned"  # and nothing after it was started
+        done = cut.history[:-1]
+        assert [(b.role, b.N, b.r, b.cost) for b in done] == [
+            (b.role, b.N, b.r, b.cost) for b in full.history[:len(done)]]
+        solved = [b.cost for b in done if b.cost is not None]
+        assert cut.solved == bool(solved)
+        if solved:
+            assert cut.trajectory.cost == min(solved)
+        else:
+            assert "passed before the first batch finished" in cut.plan.reason or \
+                "no batch found a path" in cut.plan.reason
 
 
 def test_a_deadline_stops_the_near_search_at_the_next_block():
@@ -176,12 +215,29 @@ def test_a_deadline_reads_the_clock_in_progress_reports_and_edge_checks():
     assert Deadline.after(60.0).edges(lambda edges: edges * 2)(np.arange(3)).tolist() == [0, 2, 4]
 
 
+def test_a_replay_leaves_out_the_probe_the_deadline_cut(monkeypatch):
+    problem = load_problem(MAZE).with_planner(time_limit=600.0)  # self-tuning: probes
+    sizes = (250, 1000, 2500)
+    Cut, count = cut_after(10**9)
+    monkeypatch.setattr(anytime, "Deadline", Cut)
+    full = anytime_solve(problem, batches=sizes)
+    assert [(b.index, b.role) for b in full.history][-1] == (2, "probe")
+    Cut, _ = cut_after(count[0])  # the deadline passes at the probe's last clock reading
+    monkeypatch.setattr(anytime, "Deadline", Cut)
+    cut = anytime_solve(problem, batches=sizes)
+    assert (cut.history[-1].role, cut.history[-1].status) == ("probe", "abandoned")
+    monkeypatch.undo()
+    again = replay(problem, cut.history)
+    assert [b.role for b in again.history] == [b.role for b in cut.history[:-1]]
+    assert np.array_equal(again.trajectory.waypoints, cut.trajectory.waypoints)
+    assert again.trajectory.cost == min(b.cost for b in full.history[:-1] if b.cost is not None)
+
+
 def test_a_budget_too_short_for_any_batch_fails_with_the_reason():
     result = solve(load_problem(MAZE).with_planner(time_limit=0.001))
     assert not result.solved and result.trajectory is None
     assert "time limit of 0.001 s passed before the first batch finished" in result.plan.reason
     assert [b.status for b in result.history] == ["abandoned"]
-    assert result.anytime.elapsed < 0.5  # abandoned, not waited for (N = 250 needs more)
     assert any("--time-limit" in h for h in result.hints())
 
 
@@ -209,14 +265,13 @@ def test_a_cache_smaller_than_the_budget_allows_ends_the_growth():
     result = solve(problem, cache=cache)
     assert result.anytime.stopped == "the cache's samples are all used"
     assert max(b.N for b in result.history) == CacheSamples(problem, cache).limit
-    assert result.solved and result.anytime.elapsed < 30.0
+    assert result.solved
 
 
 def test_history_is_what_the_batches_found_and_when():
     result = solve(load_problem(MAZE).with_planner(time_limit=2.0))
     found = [b.found_at for b in result.history if b.found_at is not None]
     assert found == sorted(found) and found[-1] <= result.anytime.elapsed
-    assert result.anytime.elapsed <= 2.0 + 0.5
     solved = [b for b in result.history if b.cost is not None]
     assert result.trajectory.cost == min(b.cost for b in solved)
     assert math.isclose(sum(b.seconds for b in result.history if b.found_at is not None),

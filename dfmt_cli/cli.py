@@ -14,7 +14,7 @@ from typing import Any
 import typer
 
 from . import commands, display
-from .cli_support import add_options, choices, command, keyword, show_version
+from .cli_support import add_options, choices, command, keyword, run_and_exit, show_version
 from .world.settings import settings_for
 
 app = typer.Typer(no_args_is_help=True)
@@ -75,7 +75,7 @@ def solve_command(
     max_memory: str | None = MAX_MEMORY,
     *, overrides: dict[str, Any],
 ) -> None:
-    """Plan a trajectory with DFMT* or DPRM*; write trajectory.json, plot.png and
+    """Plan a trajectory with DFMT*, DPRM* or BDFMT*; write trajectory.json, plot.png and
     timeseries.png.
 
     Every planner setting of the problem file can be overridden here. The result directory is
@@ -167,7 +167,8 @@ def bench_command(
     runs: int = typer.Option(50, help="Independent solves per (variant, N)."),
     variants: str = typer.Option("dfmt-opt,dfmt-fixed,dprm-opt,dprm-fixed",
                                  help="Comma-separated: dfmt-opt, dfmt-fixed, dprm-opt, "
-                                      "dprm-fixed."),
+                                      "dprm-fixed, bdfmt-opt, bdfmt-fixed, bdfmt-first-opt, "
+                                      "bdfmt-first-fixed."),
     cache: bool = typer.Option(False, "--cache/--no-cache",
                                help="Also run every variant with a neighbour cache (built "
                                     "before timing; build time reported separately)."),
@@ -190,7 +191,7 @@ def bench_command(
     time_limits: str | None = TIME_LIMITS, k0s: str | None = K0S,
     *, overrides: dict[str, Any],
 ) -> None:
-    """Monte Carlo comparison of DFMT*/DPRM* variants: cost vs time, success rate vs N.
+    """Monte Carlo comparison of DFMT*/DPRM*/BDFMT* variants: cost vs time, success vs N.
 
     Writes runs.csv (one row per solve), summary.csv/summary.json (per variant and N),
     caches.csv (cache builds), cost_vs_time.png, success_vs_n.png, cost_vs_n.png (and with
@@ -239,10 +240,7 @@ def bench_steering_command(
 def main() -> None:
     # SIGTERM unwinds like Ctrl-C: temporaries, locks and bench caches are removed on the way.
     signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
-    try:
-        app()
-    except KeyboardInterrupt:
-        sys.exit(130)
+    run_and_exit(app)
 
 
 if __name__ == "__main__":

@@ -127,6 +127,8 @@ def solve_record(result: Any, paths: list[Path]) -> dict[str, Any]:
               "outputs": [str(p) for p in paths]}
     if result.verification is not None:
         record["collision_free_at_finer_resolution"] = result.verification.collision_free
+        if result.verification.within_control_bounds is not None:
+            record["within_control_bounds"] = result.verification.within_control_bounds
     if result.closest is not None:
         c = result.closest
         record["closest"] = {"state": c.state.tolist(), "distance_to_goal": c.distance}
@@ -137,22 +139,17 @@ def solve_record(result: Any, paths: list[Path]) -> dict[str, Any]:
     return record
 
 
-def _anytime_rows(table: Any, result: Any) -> None:
-    """What a time-limited solve did: its batches, which one it returned, how it stopped."""
-    run = result.anytime
-    done = [b for b in run.history if b.role == "batch" and b.status != "abandoned"]
-    sizes = f"N = {done[0].N:,} … {done[-1].N:,}" if done else "none finished"
-    table.add_row("anytime", f"{len(done)} batches in {run.elapsed:.3f}s of the "
-                             f"{run.time_limit:g}s limit ({sizes}); stopped: "
-                             f"{escape(run.stopped)}")
-    for b in run.history:
-        found = "abandoned" if b.status == "abandoned" else (
-            f"{b.cost:.6g}" if b.cost is not None else "no path")
-        mark = "  ← returned" if run.returned is not None and run.history[run.returned] is b \
-            else ""
-        at = f" at {b.found_at:.3f}s" if b.found_at is not None else ""
-        table.add_row("", f"{b.role} {b.index + 1}: N = {b.N:,}, r = {b.r:.4g}: {found}{at}"
-                          f"{mark}")
+def _control_ranges(problem: Any, v: Any) -> str:
+    """u's range per channel along the path, and the bounds when there are any."""
+    s, cb = problem.system, problem.control_bounds
+    parts = []
+    for j, name in enumerate(s.control_names):
+        unit = f" {s.control_units[j]}" if s.control_units[j] else ""
+        text = f"{name} in [{v.control_min[j]:.4g}, {v.control_max[j]:.4g}]{unit}"
+        if cb is not None:
+            text += f" (bounds [{cb.lower[j]:.4g}, {cb.upper[j]:.4g}])"
+        parts.append(text)
+    return "; ".join(parts) + ("" if v.control_exact else " (sampled: A is not nilpotent)")
 
 
 def solve_summary(result: Any, paths: list[Path]) -> None:
@@ -166,16 +163,20 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
                              f"N = {result.counts['samples']}, {cfg.sampler} samples, "
                              f"seed {cfg.seed}")
     table.add_row("threshold", result.roadmap.threshold.describe())
-    if result.anytime is not None:
-        _anytime_rows(table, result)
+    if result.anytime is not None:  # what a time-limited solve did, batch by batch
+        for i, line in enumerate(result.anytime.describe()):
+            table.add_row("" if i else "anytime", escape(line))
     if plan.solved:
         traj = result.trajectory
         table.add_row("status", "[green]solved[/]")
         table.add_row("cost", f"{traj.cost:.6g}  (duration {traj.duration:.6g} + control energy "
                               f"{traj.control_energy:.6g}), {plan.path.size - 1} segments")
         v = result.verification
+        within = {None: "", True: ", within the control bounds",
+                  False: ", [red]OUTSIDE THE CONTROL BOUNDS[/]"}[v.within_control_bounds]
         table.add_row("verified", f"{'collision-free' if v.collision_free else '[red]COLLISION[/]'}"
-                                  f" at resolution {v.resolution:.3g}")
+                                  f" at resolution {v.resolution:.3g}{within}")
+        table.add_row("controls", escape(_control_ranges(result.problem, v)))
     else:
         table.add_row("status", f"[red]failed[/]: no path found ({escape(plan.reason)})")
         c = result.closest
@@ -192,15 +193,21 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
     if result.wall:
         run = result.anytime
         solving = "the solve" if run is None else (
-            f"loading the compiled kernels {run.warm_up:.2f}s, planning {run.elapsed:.2f}s "
+            f"loading this problem's kernels {run.warm_up:.2f}s, planning {run.elapsed:.2f}s "
             f"(limit {run.time_limit:g}s)")
         table.add_row("wall", f"{since_start():.2f}s for the whole command: start-up and imports "
-                              f"{result.wall['startup']:.2f}s, then {solving}, then writing "
+                              f"{result.wall['startup']:.2f}s, loading the compiled kernels "
+                              f"{result.wall['kernels']:.2f}s, then {solving}, then writing "
                               f"{since_start() - result.wall['before_writing']:.2f}s")
     c = result.counts
     table.add_row("counts", f"{c['edges']:,} edges, {c['cost_evaluations']:,} cost evaluations, "
                             f"{c['collision_checks']:,} collision checks, tree {c['tree_size']:,}"
                             f" nodes")
+    if result.problem.control_bounds is not None:
+        table.add_row("rejected", f"of {c['collision_edges_checked']:,} edges checked: "
+                                  f"{c['control_rejected_edges']:,} by the control bounds, "
+                                  f"{c['collision_rejected_edges']:,} by obstacles or the state "
+                                  f"bounds")
     for note in result.notes:
         table.add_row("note", escape(note))
     table.add_row("wrote", escape(", ".join(str(p) for p in paths)))
@@ -233,7 +240,9 @@ def verify_summary(verdict: Any, path: Path) -> None:
             f"(solve_ivp, bounds and obstacles every {verdict.resolution:.3g} in position); "
             f"cost {verdict.integrated_cost:.9g} integrated, {verdict.reported_cost:.9g} "
             f"reported; largest relative deviations: end states {w.get('end_state', 0):.1e}, "
-            f"samples {max(w.get('sample_state', 0), w.get('sample_control', 0)):.1e}"))
+            f"samples {max(w.get('sample_state', 0), w.get('sample_control', 0)):.1e}"
+            + (f", control range {w['control_range']:.1e}" if "control_range" in w else "")
+            + ("; within the control bounds" if "control_excess" in w else "")))
     else:
         _emit(escape(f"{path}: {len(verdict.findings)} of {verdict.checks} checks failed"))
 

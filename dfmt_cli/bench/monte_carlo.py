@@ -28,40 +28,53 @@ import numpy as np
 from ..errors import DfmtError
 from ..planning.planners import variant_label
 from ..progress import Progress, silent
+from ..threads import thread_count
 from ..values import suggest
 from ..world.problem import Problem
 from ..world.settings import ALGORITHMS, CONNECTIONS
 from .memory import peak_rss_mb, reset_peak
 
-# Every (algorithm, connection) pair of the settings is a variant: "dfmt-opt", "dprm-fixed", …
+# Every (algorithm, connection) pair of the settings is a variant: "dfmt-opt", "dprm-fixed", …;
+# BDFMT*'s first-connection variants ("bdfmt-first-opt", …) fix its termination setting, so one
+# bench compares both of its variants on the same samples.
 _SHORT = {"optimal": "opt", "fixed": "fixed"}
 VARIANTS = {f"{a}-{_SHORT[c]}": (a, c) for a in ALGORITHMS for c in CONNECTIONS}
+VARIANT_SETTINGS = {f"bdfmt-first-{_SHORT[c]}": {"termination": "first"} for c in CONNECTIONS}
+VARIANTS.update({name: ("bdfmt", c) for name, c in zip(VARIANT_SETTINGS, CONNECTIONS,
+                                                       strict=True)})
 QUICK = {"samples": (300, 600), "runs": 3}
 # Caches of a bench live in <output folder>/.bench-caches-<random>/, removed when the bench
 # ends however it ends; a folder left by a killed run is removed by the next run (report.py).
 CACHE_DIR_PREFIX = ".bench-caches-"
 PHASES = ("sampling", "cost_threshold", "neighbours", "cache_load", "collision_checks",
           "search", "verification")
-RUN_COLUMNS = ["variant", "algorithm", "connection", "cache", "N", "run", "seed",
+# termination: bdfmt's setting (blank for the other planners); collision_edges_checked counts
+# the edges CollisionFree rolled out, look-ahead guesses included (collision_checks: those the
+# search asked about)
+RUN_COLUMNS = ["variant", "algorithm", "termination", "connection", "cache", "N", "run", "seed",
                "samples_used", "cost_threshold", "cost_threshold_mode", "success", "cost",
                "duration", "control_energy", "time_total", *(f"time_{p}" for p in PHASES),
-               "cost_evaluations", "collision_checks", "nodes_expanded", "peak_memory_mb",
-               "workers", "error", "k0", "time_limit", "found_at", "batches"]
+               "cost_evaluations", "collision_checks", "collision_edges_checked",
+               "nodes_expanded", "tree_size", "peak_memory_mb", "workers", "threads", "error",
+               "k0", "time_limit", "found_at", "batches"]
 ANYTIME = "+anytime"
 
 
 def base_variant(name: str) -> str:
     """"dfmt-opt" of a row's variant name such as "dfmt-opt@k0=8+cache" or
-    "dfmt-opt+anytime+cache"."""
+    "bdfmt-first-opt+anytime+cache"."""
     return name.split("@")[0].split("+")[0]
 
 
 def label(variant: str) -> str:
     """How a bench variant is named in tables and figures: "DFMT*, optimal τ* (cache)",
-    "DFMT*, optimal τ*, k0 = 8", "DFMT*, optimal τ*, anytime (cache)"."""
-    algorithm, connection = VARIANTS[base_variant(variant)]
+    "BDFMT* first connection, optimal τ*, k0 = 8", "DFMT*, optimal τ*, anytime"."""
+    base = base_variant(variant)
+    algorithm, connection = VARIANTS[base]
+    planner, _, local = variant_label(algorithm, connection).partition(", ")
+    first = " first connection" if base in VARIANT_SETTINGS else ""
     k0 = variant.split("@k0=")[1].split("+")[0] if "@k0=" in variant else None
-    return (variant_label(algorithm, connection) + (f", k0 = {k0}" if k0 else "")
+    return (f"{planner}{first}, {local}" + (f", k0 = {k0}" if k0 else "")
             + (", anytime" if ANYTIME in variant else "")
             + (" (cache)" if variant.endswith("+cache") else ""))
 
@@ -103,25 +116,29 @@ class BenchConfig:
         return self.samples
 
     def jobs(self) -> list[Job]:
-        """Every solve: per variant, each (N, k0) and run; with budgets the fixed-N solves run
-        once under the longest budget (a fixed N's plan does not depend on the budget, only
-        whether it is found within it: bench/budgets.py), and one anytime solve per budget
-        and run follows."""
-        out: list[Job] = []
+        """Every solve: each (N, cache, run), and in it every variant at each k0; the variants
+        of one (N, cache, run) follow one another, so paired solves run back to back (a slow
+        spell of a shared machine slows every variant of a pair alike). With budgets the
+        fixed-N solves run once under the longest budget (a fixed N's plan does not depend on
+        the budget, only whether it is found within it: bench/budgets.py), and one anytime
+        solve per budget, cache and run follows, again the variants back to back."""
+        sizes = {v: self.sizes(v) for v in self.variants}
         longest = max(self.time_limits) if self.time_limits else None
         caches = (False, True) if self.cache else (False,)
-        for variant in self.variants:
-            for N in self.sizes(variant):
-                for k0 in self.k0s:
-                    for cache in caches:
-                        for run in range(self.runs):
+        out: list[Job] = []
+        for N in dict.fromkeys(N for v in self.variants for N in sizes[v]):
+            for cache in caches:
+                for run in range(self.runs):
+                    for variant in (v for v in self.variants if N in sizes[v]):
+                        for k0 in self.k0s:
                             out.append(Job(len(out), variant, cache, N, run, self.seed + run,
                                            k0=k0, time_limit=longest))
-            for limit in self.time_limits or ():
-                for cache in caches:
-                    for run in range(self.runs):
-                        out.append(Job(len(out), variant, cache, max(self.sizes(variant)),
-                                       run, self.seed + run, time_limit=limit, anytime=True))
+        for limit in self.time_limits or ():
+            for cache in caches:
+                for run in range(self.runs):
+                    for variant in self.variants:
+                        out.append(Job(len(out), variant, cache, max(sizes[variant]), run,
+                                       self.seed + run, time_limit=limit, anytime=True))
         return out
 
 
@@ -157,14 +174,17 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
     row: dict[str, Any] = {c: "" for c in RUN_COLUMNS}
     row.update(variant=job.label, algorithm=algorithm, connection=connection,
                cache=job.cache, N=job.N, run=job.run, seed=job.seed, workers=workers,
-               success=False)
+               threads=thread_count(), success=False)
     reset_peak()
     t0 = time.perf_counter()
     row.update(k0="" if job.k0 is None else job.k0,
                time_limit="" if job.time_limit is None else job.time_limit)
     try:
         prob = problem.with_planner(algorithm=algorithm, connection=connection, samples=job.N,
-                                    seed=job.seed, k0=job.k0, time_limit=job.time_limit)
+                                    seed=job.seed, k0=job.k0, time_limit=job.time_limit,
+                                    **VARIANT_SETTINGS.get(job.variant, {}))
+        if algorithm == "bdfmt":
+            row["termination"] = prob.planner.termination
         cache = load_cache(Path(job.cache_path)) if job.cache else None
         if job.time_limit is None:
             result = solve(prob, roadmap=None if cache is None
@@ -183,7 +203,9 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
                    cost_threshold_mode=result.roadmap.threshold.mode, success=result.solved,
                    cost_evaluations=result.counts["cost_evaluations"],
                    collision_checks=result.counts["collision_checks"],
-                   nodes_expanded=result.counts["nodes_expanded"])
+                   collision_edges_checked=result.counts["collision_edges_checked"],
+                   nodes_expanded=result.counts["nodes_expanded"],
+                   tree_size=result.counts["tree_size"])
         if result.solved:
             traj = result.trajectory
             row.update(cost=traj.cost, duration=traj.duration,
@@ -213,6 +235,12 @@ def _within(problem: Problem, job: Job, cache: Any) -> Any:
     elif problem.planner.k0 is None:  # the default calibrated threshold, not the tuned one
         problem = problem.with_planner(k0=default_k0(problem.system))
     return anytime_solve(problem, cache=cache, batches=(job.N,))
+
+
+def _share_threads(threads: int) -> None:
+    """A worker process's share of the cores for its compiled blocks (threads.py): workers ×
+    threads stay within the cores, so parallel solves do not compete for them."""
+    os.environ["DFMT_THREADS"] = str(threads)
 
 
 def _run_job_tuple(args: tuple[Problem, Job, int]) -> dict[str, Any]:
@@ -251,7 +279,9 @@ def execute(problem: Problem, cfg: BenchConfig, *, executor: str = "local",
     """Run every job; returns (runs rows in job order, cache build rows). The caches are
     built in a temporary folder inside `cache_dir` (default: the system's), removed at the
     end."""
-    pool = ProcessPoolExecutor(max_workers=cfg.workers) if (
+    threads = max(1, thread_count() // cfg.workers)
+    pool = ProcessPoolExecutor(max_workers=cfg.workers, initializer=_share_threads,
+                               initargs=(threads,)) if (
         executor == "local" and cfg.workers > 1) else None
     try:
         if cache_dir is not None:

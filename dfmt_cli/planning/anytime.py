@@ -44,15 +44,19 @@ _WARMED: set[tuple[Any, ...]] = set()
 
 
 def warm_up(problem: Problem) -> float:
-    """Load the compiled kernels a solve of this problem uses (a 48-sample solve), once per
-    process and kind of solve, so the budget is spent planning; returns the seconds taken."""
+    """numba's start-up (`jit.warm_up`), then the compiled kernels a solve of this problem
+    uses, loaded by a 48-sample solve once per process and kind of solve, so the budget is
+    spent planning; returns the seconds taken."""
+    from .. import jit
     from .solver import solve
 
     s, cfg = problem.system, problem.planner
-    key = (s.double_integrator_dim is None, cfg.connection, cfg.algorithm, problem.workspace.dim)
+    key = (s.double_integrator_dim is None, cfg.connection, cfg.algorithm, problem.workspace.dim,
+           problem.control_bounds is not None)
     if key in _WARMED:
         return 0.0
     t0 = time.perf_counter()
+    jit.warm_up()
     try:
         tiny = replace(cfg, samples=48, time_limit=None, cost_threshold=None, k0=8.0)
         solve(replace(problem, planner=tiny))
@@ -138,6 +142,8 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
         "collision_checks": int(plan.collision_checks),
         "collision_segments": int(run.checker.stats.segments_checked),
         "collision_edges_checked": int(run.checker.stats.edges_checked),
+        "control_rejected_edges": int(run.checker.stats.control_rejected),
+        "collision_rejected_edges": int(run.checker.stats.collision_rejected),
         "nodes_expanded": int(plan.expanded),
         "tree_size": int(plan.tree_size),
         "batches": sum(1 for h in run.history if h.role == "batch" and h.status != "abandoned"),
@@ -191,7 +197,8 @@ class _Run:
         self.rule = rule_for(problem)
         self.growing = GrowingRoadmap(problem, self.samples)
         self.checker = CollisionChecker(problem.system, problem.bounds, problem.workspace,
-                                        problem.collision_resolution)
+                                        problem.collision_resolution,
+                                        controls=problem.control_bounds)
         self.history: list[Batch] = []
         self.no_probe: int | None = None  # a batch whose probe is left out (a replay's last)
         self.seen: list[Observation] = []
@@ -287,7 +294,13 @@ class _Run:
         """Search `roadmap` (the batch's, or `full` restricted to the edges `keep`), verify a
         path, keep it if it is the cheapest; its history entry."""
         from ..dynamics.trajectory import Trajectory
-        from .solver import VERIFY_FACTOR, edge_connections, recheck_segments, verify
+        from .solver import (
+            VERIFY_FACTOR,
+            edge_connections,
+            recheck_segments,
+            start_blocked,
+            verify,
+        )
 
         problem, cfg, checker = self.problem, self.problem.planner, self.checker
         full = roadmap if full is None else full
@@ -298,8 +311,11 @@ class _Run:
         self.progress(f"batch {k + 1}: searching ({variant_label(cfg.algorithm, cfg.connection)}"
                       f", {roadmap.graph.num_edges:,} edges)")
         goal = problem.goal.contains(roadmap.nodes)
-        plan = PLANNERS[cfg.algorithm][1](roadmap.graph, roadmap.start, goal,
-                                          self.deadline.edges(check))
+        _, planner, reads = PLANNERS[cfg.algorithm]
+        plan = planner(roadmap.graph, roadmap.start, goal, self.deadline.edges(check),
+                       **{name: getattr(cfg, name) for name in reads})
+        if not plan.solved and plan.tree_size <= 1 and problem.control_bounds is not None:
+            plan = replace(plan, reason=start_blocked(problem, roadmap) or plan.reason)
         collision = checker.stats.seconds - seconds
         self.timing["collision_checks"] = self.timing.get("collision_checks", 0.0) + collision
         t = self._phase("search", t + collision)

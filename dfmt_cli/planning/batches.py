@@ -54,6 +54,20 @@ class AnytimeRun:
     warm_up: float  # seconds spent loading the compiled kernels before the clock started
     notes: tuple[str, ...] = ()
 
+    def describe(self) -> list[str]:
+        """What the run did, for people: a line on the whole, then one per plan."""
+        done = [b for b in self.history if b.role == "batch" and b.status != "abandoned"]
+        sizes = f"N = {done[0].N:,} … {done[-1].N:,}" if done else "none finished"
+        lines = [f"{len(done)} batches in {self.elapsed:.3f}s of the {self.time_limit:g}s limit "
+                 f"({sizes}); stopped: {self.stopped}"]
+        for i, b in enumerate(self.history):
+            found = "abandoned" if b.status == "abandoned" else (
+                f"{b.cost:.6g}" if b.cost is not None else "no path")
+            at = f" at {b.found_at:.3f}s" if b.found_at is not None else ""
+            lines.append(f"{b.role} {b.index + 1}: N = {b.N:,}, r = {b.r:.4g}: {found}{at}"
+                         + ("  ← returned" if i == self.returned else ""))
+        return lines
+
     def record(self) -> dict[str, Any]:
         return {"time_limit": self.time_limit, "stopped": self.stopped,
                 "returned": self.returned, "elapsed": round(self.elapsed, 4),

@@ -1,20 +1,21 @@
 """The library entry point: a Problem in, a SolveResult out (what `dfmt solve` calls).
 
 Data flow: roadmap (SampleFree → cost threshold r → Near⁺/Near⁻ graph, or a neighbour cache)
-→ DFMT* or DPRM* with the collision checker → the trajectory π*[x₀, …, x_K] along the
+→ DFMT*, DPRM* or BDFMT* with the collision checker → the trajectory π*[x₀, …, x_K] along the
 returned path, re-verified at a finer resolution.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..dynamics import control_range
 from ..dynamics.steering import Connections, steer
-from ..dynamics.trajectory import Trajectory
+from ..dynamics.trajectory import Trajectory, initial_costates_compiled
 from ..errors import DfmtError
 from ..progress import Progress, silent
 from ..world.problem import Problem
@@ -37,6 +38,11 @@ class Verification:
     resolution: float
     collision_free: bool
     endpoints_error: float  # max |x(τ) − waypoint| over segments
+    within_control_bounds: bool | None = None  # None without control bounds
+    # u's range along the whole path per channel (m,): exact for nilpotent A, else sampled
+    control_min: NDArray | None = None
+    control_max: NDArray | None = None
+    control_exact: bool = True
 
 
 @dataclass(frozen=True)
@@ -95,7 +101,8 @@ class SolveResult:
     counts: dict[str, int]
     notes: tuple[str, ...] = field(default=())
     # seconds of the whole command, when a command ran it: from the process's start to the
-    # solve's start ("startup") and to the writing of the results ("before_writing")
+    # problem's loading ("startup"), numba's one-time start-up ("kernels") and from the start
+    # to the writing of the results ("before_writing")
     wall: dict[str, float] = field(default_factory=dict)
     closest: Closest | None = None
     # with a time limit: the batches, which one was returned, why planning stopped
@@ -121,6 +128,10 @@ class SolveResult:
         if self.solved:
             return []
         cfg, th = self.config, self.roadmap.threshold
+        by_controls = self.counts.get("control_rejected_edges", 0)
+        controls = [f"{by_controls:,} of {self.counts['collision_edges_checked']:,} edges "
+                    f"checked broke the control bounds: widen control_bounds, or raise R so that "
+                    f"the optimal connections are slower and use less control"] * bool(by_controls)
         if self.anytime is not None:
             last = [b for b in self.history if b.status != "abandoned"]
             hints = [f"a longer time limit: --time-limit {2 * cfg.time_limit:g}"]
@@ -128,12 +139,14 @@ class SolveResult:
                 hints.append(f"the last batch that finished had N = {last[-1].N:,} and r = "
                              f"{last[-1].r:.4g}; a larger cost threshold reaches farther: "
                              f"--cost-threshold {2 * last[-1].r:.4g}")
-            return hints
+            return hints + controls
         hints = []
-        if self.plan.tree_size <= 1:
+        only_controls = 0 < by_controls == self.counts["collision_edges_checked"]
+        if self.plan.tree_size <= 1 and not only_controls:
             hints.append("no edge out of the start is feasible: the start may be about to leave "
                          "the state bounds (a velocity at its bound pointing outwards) or sit "
                          "against an obstacle")
+        hints += controls
         hints += [
             f"more samples: --samples {2 * cfg.samples}",
             f"a larger cost threshold, so each node reaches farther neighbours: "
@@ -149,12 +162,22 @@ def verify(problem: Problem, trajectory: Trajectory, resolution: float) -> Verif
     checker = CollisionChecker(problem.system, problem.bounds, problem.workspace, resolution)
     conns = trajectory.connections()
     ok = bool(checker.edges_free(conns).all()) if len(conns) else True
+    within = lo = hi = None
+    exact = True
+    if len(conns):
+        lam0 = initial_costates_compiled(problem.system, conns)  # as the planner's check
+        lo, hi, exact = control_range.control_range(problem.system, lam0, conns.tau)
+        lo, hi = lo.min(axis=0), hi.max(axis=0)
+        if problem.control_bounds is not None:
+            bounded = CollisionChecker(problem.system, problem.bounds, problem.workspace,
+                                       resolution, controls=problem.control_bounds)
+            within = bool(bounded.control_verdicts(lam0, conns.tau).all())
     states, steps = checker.sample_edges(conns) if len(conns) else (None, None)
     err = 0.0
     if states is not None:
         ends = states[np.arange(len(conns)), steps]
         err = float(np.abs(ends - conns.x1).max())
-    return Verification(resolution, ok, err)
+    return Verification(resolution, ok, err, within, lo, hi, exact)
 
 
 def recheck_segments(problem: Problem, roadmap: Roadmap, plan: Plan) -> None:
@@ -239,7 +262,7 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
     timing = dict(roadmap.timing)
     nodes = roadmap.nodes
     checker = CollisionChecker(problem.system, problem.bounds, problem.workspace,
-                               problem.collision_resolution)
+                               problem.collision_resolution, controls=problem.control_bounds)
 
     def check(edges: NDArray) -> NDArray:
         return checker.edges_free(edge_connections(roadmap, edges))
@@ -248,8 +271,12 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
     progress(f"searching ({variant_label(config.algorithm, config.connection)}, "
              f"{roadmap.graph.num_edges:,} edges)")
     t0 = time.perf_counter()
-    plan = PLANNERS[config.algorithm][1](roadmap.graph, roadmap.start, goal, check)
+    _, planner, reads = PLANNERS[config.algorithm]
+    plan = planner(roadmap.graph, roadmap.start, goal, check,
+                   **{name: getattr(config, name) for name in reads})
     elapsed = time.perf_counter() - t0
+    if not plan.solved and plan.tree_size <= 1 and problem.control_bounds is not None:
+        plan = replace(plan, reason=start_blocked(problem, roadmap) or plan.reason)
     timing["collision_checks"] = checker.stats.seconds
     timing["search"] = elapsed - checker.stats.seconds
     trajectory = verification = None
@@ -269,12 +296,39 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
         "collision_checks": int(plan.collision_checks),
         "collision_segments": int(checker.stats.segments_checked),
         "collision_edges_checked": int(checker.stats.edges_checked),
+        "control_rejected_edges": int(checker.stats.control_rejected),
+        "collision_rejected_edges": int(checker.stats.collision_rejected),
         "nodes_expanded": int(plan.expanded),
         "tree_size": int(plan.tree_size),
     }
     return SolveResult(problem, roadmap, plan, trajectory, verification, timing, counts,
                        roadmap.notes, closest=None if plan.solved
                        else closest_reached(problem, roadmap, plan))
+
+
+def start_blocked(problem: Problem, roadmap: Roadmap) -> str | None:
+    """The failure's reason when every edge out of the start breaks the control bounds (the
+    least demanding one named), else None."""
+    g = roadmap.graph
+    edges = np.arange(g.forward(roadmap.start).start, g.forward(roadmap.start).stop)
+    if not edges.size:
+        return None
+    conns = edge_connections(roadmap, edges)
+    s, cb = problem.system, problem.control_bounds
+    lam0 = initial_costates_compiled(s, conns)
+    checker = CollisionChecker(s, problem.bounds, problem.workspace, 1.0, controls=cb)
+    if checker.control_verdicts(lam0, conns.tau).any():
+        return None
+    lo, hi, _ = control_range.control_range(s, lam0, conns.tau)
+    excess = np.maximum(cb.lower - lo, hi - cb.upper) / (cb.upper - cb.lower)
+    k = int(np.argmin(excess.max(axis=1)))
+    j = int(np.argmax(excess[k]))
+    name, unit = s.control_names[j], f" {s.control_units[j]}" if s.control_units[j] else ""
+    need = (f"{name} down to {lo[k, j]:.4g}{unit} (lower bound {cb.lower[j]:.4g})"
+            if cb.lower[j] - lo[k, j] >= hi[k, j] - cb.upper[j] else
+            f"{name} up to {hi[k, j]:.4g}{unit} (upper bound {cb.upper[j]:.4g})")
+    return (f"every one of the {edges.size:,} edges out of the start breaks control_bounds "
+            f"(the least demanding needs {need})")
 
 
 def closest_reached(problem: Problem, roadmap: Roadmap, plan: Plan) -> Closest:

@@ -28,6 +28,7 @@ def run(*args: object):
 
 @pytest.mark.parametrize("problem,limit,extra", [
     (MAZE, 1.0, ()), (MAZE, 1.5, ("--algorithm", "dprm", "--connection", "fixed", "--tau", "0.8")),
+    (MAZE, 1.5, ("--algorithm", "bdfmt", "--termination", "first")),
     (Path("problems/cw_rendezvous.yaml"), 6.0, ())])  # its first batch's τ* search takes ~1 s
 def test_a_time_limited_solve_is_an_ordinary_verifiable_trajectory_with_its_history(
         tmp_path, problem, limit, extra):

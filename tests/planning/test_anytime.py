@@ -5,6 +5,7 @@ of its batch sizes, the deadline stops work, and a cached run plans on prefixes 
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 from dfmt_cli import load_problem, solve
+from dfmt_cli.formats.trajectory_json import result_document
 from dfmt_cli.planning import anytime, neighbours
 from dfmt_cli.planning.anytime import anytime_solve, replay
 from dfmt_cli.planning.cache import build_cache
@@ -23,8 +25,11 @@ from dfmt_cli.planning.sampling import sample_free
 from dfmt_cli.planning.solver import edge_connections
 from dfmt_cli.planning.threshold import CostThreshold
 
+from ..oracles import check_plan
+
 MAZE = Path("problems/maze_di.yaml")
 CW = Path("problems/cw_rendezvous.yaml")
+LIMITED = Path("problems/maze_di_limited.yaml")
 
 
 def one_shot(problem, N: int, r: float):
@@ -114,7 +119,8 @@ def test_carried_verdicts_are_the_checkers_own_and_are_not_checked_again():
 
 
 @pytest.mark.parametrize("algorithm,connection", [("dfmt", "optimal"), ("dprm", "optimal"),
-                                                  ("dfmt", "fixed"), ("dprm", "fixed")])
+                                                  ("dfmt", "fixed"), ("dprm", "fixed"),
+                                                  ("bdfmt", "optimal"), ("bdfmt", "fixed")])
 def test_every_batch_plans_what_a_one_shot_solve_of_its_n_and_r_plans(algorithm, connection):
     problem = load_problem(MAZE).with_planner(algorithm=algorithm, connection=connection,
                                               tau=0.8, k0=8.0, time_limit=600.0)
@@ -131,6 +137,29 @@ def test_every_batch_plans_what_a_one_shot_solve_of_its_n_and_r_plans(algorithm,
     assert np.array_equal(result.plan.path, alone.plan.path)
     rs = [b.r for b in result.history if b.role == "batch"]
     assert rs == sorted(rs, reverse=True)
+
+
+@pytest.mark.parametrize("algorithm", ["dfmt", "bdfmt"])
+def test_with_control_bounds_each_batch_is_a_one_shot_solve_and_the_oracle_accepts_it(
+        algorithm):
+    problem = load_problem(LIMITED).with_planner(algorithm=algorithm, k0=8.0, time_limit=600.0)
+    result = anytime_solve(problem, batches=(1000, 4000))
+    for b in result.history:
+        alone = solve(one_shot(problem, b.N, b.r))
+        assert (b.status, b.cost) == (alone.plan.status, alone.trajectory.cost
+                                      if alone.solved else None)
+    assert result.solved and result.counts["control_rejected_edges"] > 0
+    check_plan(json.loads(json.dumps(result_document(result))), LIMITED)  # bounds included
+
+
+def test_a_failed_anytime_solve_with_control_bounds_names_them_in_its_hints():
+    problem = load_problem(LIMITED).with_planner(k0=8.0, time_limit=600.0)
+    result = anytime_solve(problem, batches=(250,))  # far too few samples under the bounds
+    assert not result.solved and result.counts["control_rejected_edges"] > 0
+    hints = result.hints()
+    assert any("--time-limit" in h for h in hints)
+    assert any(f"{result.counts['control_rejected_edges']:,} of" in h and "control bounds" in h
+               for h in hints)
 
 
 def test_a_time_limited_run_is_reproduced_by_replaying_its_batches():

@@ -327,21 +327,21 @@ class _Run:
             verification = verify(problem, trajectory,
                                   problem.collision_resolution / VERIFY_FACTOR)
         self._phase("verification", t)
-        self.deadline.check()
         now = time.perf_counter()
+        self.deadline.check(now)  # the same reading: a plan kept was found within the budget
         begun = self.history[-1].found_at if self.history else 0.0
         entry = Batch(k, roadmap.samples.states.shape[0], roadmap.threshold.value,
                       roadmap.threshold.details.get("k0"), role, plan.status,
-                      trajectory.cost if plan.solved else None, now - self.t0,
+                      plan.cost if plan.solved else None, now - self.t0,
                       now - self.t0 - (begun or 0.0), roadmap.graph.num_edges, evaluated,
                       checker.stats.edges_checked - checked)
         self.history.append(entry)
         best = self.best
-        if (plan.solved and trajectory.cost < best.cost) or (
+        if (plan.solved and plan.cost < best.cost) or (
                 not math.isfinite(best.cost) and role == "batch"):
             best.roadmap, best.plan, best.trajectory = roadmap, plan, trajectory
             best.verification, best.index = verification, len(self.history) - 1
-            best.cost = trajectory.cost if plan.solved else math.inf
+            best.cost = plan.cost if plan.solved else math.inf
         return entry
 
 

@@ -3,10 +3,11 @@ abandoned, not waited for.
 
 The clock is read where the work is already cut into pieces: after every block of the Near
 search (the `progress` callback `near_forward` calls once per block of sources; `DeadlineError`
-raised there stops the search at that block, and blocks not yet started on other threads are
-cancelled by `threads.map_blocks`'s executor), before every collision-check call of a planner
-(its `EdgeChecker`), and between the phases of a batch. The longest stretch without a clock
-reading is one such block: on the maze at N = 16 000 about 0.1 s (README, "Anytime").
+raised there stops the search at that block: `threads.map_blocks` cancels the queued blocks
+once it reaches that one, and blocks running on other threads finish), before every
+collision-check call of a planner (its `EdgeChecker`), and between the phases of a batch.
+The longest stretch without a clock reading is one such block: on the maze at N = 16 000
+about 0.1 s (README, "Anytime").
 """
 
 from __future__ import annotations
@@ -37,9 +38,10 @@ class Deadline:
     def remaining(self) -> float:
         return self.at - time.perf_counter()
 
-    def check(self) -> None:
-        """Raise `DeadlineError` once the deadline has passed."""
-        if time.perf_counter() > self.at:
+    def check(self, now: float | None = None) -> None:
+        """Raise `DeadlineError` once the deadline has passed (at `now`, a time.perf_counter
+        reading, if given)."""
+        if (time.perf_counter() if now is None else now) > self.at:
             raise DeadlineError
 
     def progress(self, inner: Progress) -> Progress:

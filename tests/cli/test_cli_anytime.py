@@ -72,7 +72,7 @@ def test_replaying_the_written_history_reproduces_the_returned_path_bit_for_bit(
     finished = [h for h in doc["history"] if h["status"] != "abandoned"]
     assert [b.record()["N"] for b in again.history] == [h["N"] for h in finished]
     assert [(b.r, b.cost) for b in again.history] == [(h["r"], h["cost"]) for h in finished]
-    assert again.trajectory.cost == doc["cost"]
+    assert again.plan.cost == doc["cost"]
     assert np.array_equal(again.trajectory.waypoints, np.array(doc["waypoints"]))
     assert again.anytime.returned == doc["anytime"]["returned"]
 

@@ -130,9 +130,9 @@ def test_every_batch_plans_what_a_one_shot_solve_of_its_n_and_r_plans(algorithm,
         alone = solve(one_shot(problem, b.N, b.r))
         assert b.status == alone.plan.status
         if alone.solved:
-            assert b.cost == alone.trajectory.cost
+            assert b.cost == alone.plan.cost
     returned = result.history[result.anytime.returned]
-    assert result.trajectory.cost == min(b.cost for b in result.history if b.cost is not None)
+    assert result.plan.cost == min(b.cost for b in result.history if b.cost is not None)
     alone = solve(one_shot(problem, returned.N, returned.r))
     assert np.array_equal(result.plan.path, alone.plan.path)
     rs = [b.r for b in result.history if b.role == "batch"]
@@ -146,7 +146,7 @@ def test_with_control_bounds_each_batch_is_a_one_shot_solve_and_the_oracle_accep
     result = anytime_solve(problem, batches=(1000, 4000))
     for b in result.history:
         alone = solve(one_shot(problem, b.N, b.r))
-        assert (b.status, b.cost) == (alone.plan.status, alone.trajectory.cost
+        assert (b.status, b.cost) == (alone.plan.status, alone.plan.cost
                                       if alone.solved else None)
     assert result.solved and result.counts["control_rejected_edges"] > 0
     check_plan(json.loads(json.dumps(result_document(result))), LIMITED)  # bounds included
@@ -182,7 +182,7 @@ def cut_after(readings: int):
         def remaining(self) -> float:
             return 1e9
 
-        def check(self) -> None:
+        def check(self, now: float | None = None) -> None:
             count[0] += 1
             if count[0] >= readings:
                 raise DeadlineError
@@ -210,13 +210,15 @@ def test_a_batch_the_deadline_cuts_is_abandoned_and_the_best_earlier_path_return
         solved = [b.cost for b in done if b.cost is not None]
         assert cut.solved == bool(solved)
         if solved:
-            assert cut.trajectory.cost == min(solved)
+            assert cut.plan.cost == min(solved)
         else:
             assert "passed before the first batch finished" in cut.plan.reason or \
                 "no batch found a path" in cut.plan.reason
 
 
-def test_a_deadline_stops_the_near_search_at_the_next_block():
+def test_a_deadline_stops_the_near_search_at_the_next_block(monkeypatch):
+    # one thread: which blocks other threads finish meanwhile depends on the machine's load
+    monkeypatch.setenv("DFMT_THREADS", "1")
     problem = load_problem(MAZE)
     states = sample_free(problem, 4000, 0, "uniform").states
     reports = []
@@ -229,10 +231,8 @@ def test_a_deadline_stops_the_near_search_at_the_next_block():
     with pytest.raises(DeadlineError):
         neighbours.near_forward(problem.system, states, states, 1.5, same_set=True,
                                 progress=hook)
-    total = len(neighbours._blocks(4000))
-    from dfmt_cli.threads import thread_count
-
-    assert len(reports) <= 3 + thread_count() < total  # the rest was never started
+    assert len(neighbours._blocks(4000)) > 3
+    assert reports == [0, 1, 2]  # the block after the report that raised was never started
 
 
 def test_a_deadline_reads_the_clock_in_progress_reports_and_edge_checks():
@@ -259,7 +259,7 @@ def test_a_replay_leaves_out_the_probe_the_deadline_cut(monkeypatch):
     again = replay(problem, cut.history)
     assert [b.role for b in again.history] == [b.role for b in cut.history[:-1]]
     assert np.array_equal(again.trajectory.waypoints, cut.trajectory.waypoints)
-    assert again.trajectory.cost == min(b.cost for b in full.history[:-1] if b.cost is not None)
+    assert again.plan.cost == min(b.cost for b in full.history[:-1] if b.cost is not None)
 
 
 def test_a_budget_too_short_for_any_batch_fails_with_the_reason():
@@ -282,7 +282,7 @@ def test_a_cached_anytime_solve_plans_on_prefixes_of_the_cache():
     for b in cached.history:
         alone = solve(one_shot(problem, b.N, b.r))
         assert b.status == alone.plan.status and b.cost == (
-            alone.trajectory.cost if alone.solved else None)
+            alone.plan.cost if alone.solved else None)
     # no pair of samples was steered: only the start's and the goal centre's own pairs
     assert cached.counts["cost_evaluations"] == 2 * 800 + 1
     assert all(b.r <= cache.cost_threshold for b in cached.history)
@@ -302,6 +302,6 @@ def test_history_is_what_the_batches_found_and_when():
     found = [b.found_at for b in result.history if b.found_at is not None]
     assert found == sorted(found) and found[-1] <= result.anytime.elapsed
     solved = [b for b in result.history if b.cost is not None]
-    assert result.trajectory.cost == min(b.cost for b in solved)
+    assert result.plan.cost == min(b.cost for b in solved)
     assert math.isclose(sum(b.seconds for b in result.history if b.found_at is not None),
                         found[-1], rel_tol=1e-6)

@@ -133,6 +133,9 @@ def solve_record(result: Any, paths: list[Path]) -> dict[str, Any]:
         c = result.closest
         record["closest"] = {"state": c.state.tolist(), "distance_to_goal": c.distance}
         record["hints"] = result.hints()
+    if result.anytime is not None:
+        record["anytime"] = result.anytime.record()
+        record["history"] = [b.record() for b in result.history]
     return record
 
 
@@ -160,6 +163,9 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
                              f"N = {result.counts['samples']}, {cfg.sampler} samples, "
                              f"seed {cfg.seed}")
     table.add_row("threshold", result.roadmap.threshold.describe())
+    if result.anytime is not None:  # what a time-limited solve did, batch by batch
+        for i, line in enumerate(result.anytime.describe()):
+            table.add_row("" if i else "anytime", escape(line))
     if plan.solved:
         traj = result.trajectory
         table.add_row("status", "[green]solved[/]")
@@ -185,9 +191,13 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
     table.add_row("time", ", ".join(f"{k} {v:.3f}s" for k, v in t.items())
                   + f"  (total {sum(t.values()):.3f}s)")
     if result.wall:
+        run = result.anytime
+        solving = "the solve" if run is None else (
+            f"loading this problem's kernels {run.warm_up:.2f}s, planning {run.elapsed:.2f}s "
+            f"(limit {run.time_limit:g}s)")
         table.add_row("wall", f"{since_start():.2f}s for the whole command: start-up and imports "
                               f"{result.wall['startup']:.2f}s, loading the compiled kernels "
-                              f"{result.wall['kernels']:.2f}s, then the solve, then writing "
+                              f"{result.wall['kernels']:.2f}s, then {solving}, then writing "
                               f"{since_start() - result.wall['before_writing']:.2f}s")
     c = result.counts
     table.add_row("counts", f"{c['edges']:,} edges, {c['cost_evaluations']:,} cost evaluations, "
@@ -292,6 +302,7 @@ def bench_summary(outcome: Any) -> None:
     if not _show({"problem": outcome.problem, "directory": str(outcome.directory),
                   "rows": len(outcome.rows), "crashed": len(outcome.crashed),
                   "wall_seconds": outcome.wall_seconds, "summary": outcome.summary,
+                  "budgets": outcome.budgets,
                   "planner_arena": str(outcome.planner_arena) if outcome.planner_arena else None}):
         return
     table = Table(title=escape(f"{outcome.problem}: {cfg.runs} runs per (variant, N), "
@@ -306,12 +317,34 @@ def bench_summary(outcome: Any) -> None:
                       _pm(s["cost_mean"], s["cost_se"]), _pm(s["time_mean"], s["time_se"], 3),
                       f"{s['time_median']:.3f}", "" if np.isnan(build) else f"{build:.2f}")
     _emit(table)
+    if outcome.budgets:
+        _budget_table(outcome)
     for r in outcome.crashed[:5]:
         err_console.print(f"[red]crash[/] {r['variant']} N={r['N']} run {r['run']}: "
                           f"{escape(str(r['error']))}")
     arena = f"; Planner Arena database {outcome.planner_arena}" if outcome.planner_arena else ""
     _emit(escape(f"wrote {len(outcome.rows)} rows to {outcome.directory / 'runs.csv'}, "
                  f"summaries and figures in {outcome.directory}{arena}"))
+
+
+def _budget_table(outcome: Any) -> None:
+    """Per budget: the anytime solve next to the best fixed (N, k0) under the same budget."""
+    from .bench.budgets import comparison
+
+    table = Table(title="under a time budget: the anytime solve against the best fixed "
+                        "(N, k0) that succeeded in every run")
+    for col in ("variant", "budget s", "anytime success", "anytime cost", "N reached",
+                "best fixed (N, k0)", "its cost", "anytime − best"):
+        table.add_column(col, justify="left" if col == "variant" else "right")
+    for c in comparison(outcome.budgets):
+        a, b = c["anytime"], c["best"]
+        table.add_row(escape(c["variant"]), f"{c['budget']:g}",
+                      f"{a['successes']}/{a['runs']}", _pm(a["cost_mean"], a["cost_se"]),
+                      "" if np.isnan(a["N_mean"]) else f"{a['N_mean']:.0f}",
+                      f"{b['N']}, {b['k0'] or 'default'}" if b else "none",
+                      _pm(b["cost_mean"], b["cost_se"]) if b else "",
+                      "" if np.isnan(c["difference"]) else f"{c['difference']:+.3f}")
+    _emit(table)
 
 
 def bench_cache_summary(problem: Any, res: Any, big: Any) -> None:

@@ -3,7 +3,8 @@
     python -m dfmt_cli.bench.ratios RUNS.csv [RUNS.csv …] [--baseline dfmt] [--out FILE.csv]
 
 Run k of a bench uses seed base + k for every variant, so rows with the same (connection,
-cache, N, seed) searched the same samples and threshold: they are compared pair by pair. Several
+cache, N, seed, k0) searched the same samples and threshold: they are compared pair by pair
+(the anytime solves of `--time-limits` grew their own N and are left out). Several
 runs.csv files may be given (e.g. one bench with `--termination best` and one with
 `--termination first`); a planner is its algorithm plus bdfmt's termination, and a row already
 read from an earlier file wins over a repeat. Per (planner, connection, cache, N), over the
@@ -57,8 +58,9 @@ def planner_of(row: dict[str, str]) -> str:
     return f"{row['algorithm']}/{term}" if term else row["algorithm"]
 
 
-def _pair_key(row: dict[str, str]) -> tuple[str, str, int, int]:
-    return row["connection"], row["cache"], int(row["N"]), int(row["seed"])
+def _pair_key(row: dict[str, str]) -> tuple[str, str, int, int, str]:
+    # k0: the cells of a bench's --k0s grid have other thresholds, so only equal k0 pair up
+    return row["connection"], row["cache"], int(row["N"]), int(row["seed"]), row.get("k0", "")
 
 
 def _ok(row: dict[str, str] | None) -> bool:
@@ -81,8 +83,9 @@ def _diffs(cost: np.ndarray, other: np.ndarray) -> tuple[float, float, float]:
 def paired_ratios(rows: Sequence[dict[str, str]], baseline: str = "dfmt") -> list[dict[str, Any]]:
     """One record per (planner ≠ baseline, connection, cache, N) (module docstring)."""
     by_planner: dict[str, dict[tuple, dict[str, str]]] = {}
-    for row in rows:
-        if not str(row.get("error", "")).startswith("crashed"):
+    for row in rows:  # an anytime solve (bench --time-limits) grew its own N: never paired
+        if not str(row.get("error", "")).startswith("crashed") and \
+                "+anytime" not in row.get("variant", ""):
             by_planner.setdefault(planner_of(row), {})[_pair_key(row)] = row
     base = by_planner.get(baseline, {})
     dprm = by_planner.get("dprm", {})

@@ -20,10 +20,12 @@ from ..errors import DfmtError
 from ..progress import Progress, silent
 from ..world.problem import Problem
 from ..world.settings import PlannerConfig
+from .batches import AnytimeRun, Batch
 from .budget import check_resolution
+from .cache import NeighbourCache
 from .collision import CollisionChecker
 from .planners import PLANNERS, Plan, variant_label
-from .roadmap import Roadmap, build_roadmap
+from .roadmap import Roadmap, build_roadmap, roadmap_from_cache
 
 VERIFY_FACTOR = 10  # the final trajectory is re-checked at a 10× finer resolution
 # A returned segment's cost must agree with the steering core's to this relative tolerance
@@ -78,6 +80,9 @@ class SolveResult:
         What a neighbour cache decided, if one was used.
     closest : Closest or None
         For a failed search: the reached node nearest the goal.
+    anytime : AnytimeRun or None
+        With a time limit: every batch's N, r, cost and the time it was found
+        (``result.history``), the returned one, why planning stopped.
 
     Examples
     --------
@@ -100,6 +105,13 @@ class SolveResult:
     # to the writing of the results ("before_writing")
     wall: dict[str, float] = field(default_factory=dict)
     closest: Closest | None = None
+    # with a time limit: the batches, which one was returned, why planning stopped
+    anytime: AnytimeRun | None = None
+
+    @property
+    def history(self) -> tuple[Batch, ...]:
+        """The plans of a time-limited solve, in order (empty without a time limit)."""
+        return self.anytime.history if self.anytime is not None else ()
 
     @property
     def config(self) -> PlannerConfig:
@@ -116,18 +128,25 @@ class SolveResult:
         if self.solved:
             return []
         cfg, th = self.config, self.roadmap.threshold
-        hints = []
         by_controls = self.counts.get("control_rejected_edges", 0)
+        controls = [f"{by_controls:,} of {self.counts['collision_edges_checked']:,} edges "
+                    f"checked broke the control bounds: widen control_bounds, or raise R so that "
+                    f"the optimal connections are slower and use less control"] * bool(by_controls)
+        if self.anytime is not None:
+            last = [b for b in self.history if b.status != "abandoned"]
+            hints = [f"a longer time limit: --time-limit {2 * cfg.time_limit:g}"]
+            if last:
+                hints.append(f"the last batch that finished had N = {last[-1].N:,} and r = "
+                             f"{last[-1].r:.4g}; a larger cost threshold reaches farther: "
+                             f"--cost-threshold {2 * last[-1].r:.4g}")
+            return hints + controls
+        hints = []
         only_controls = 0 < by_controls == self.counts["collision_edges_checked"]
         if self.plan.tree_size <= 1 and not only_controls:
             hints.append("no edge out of the start is feasible: the start may be about to leave "
                          "the state bounds (a velocity at its bound pointing outwards) or sit "
                          "against an obstacle")
-        if by_controls:
-            hints.append(f"{by_controls:,} of "
-                         f"{self.counts['collision_edges_checked']:,} edges checked broke the "
-                         f"control bounds: widen control_bounds, or raise R so that the optimal "
-                         f"connections are slower and use less control")
+        hints += controls
         hints += [
             f"more samples: --samples {2 * cfg.samples}",
             f"a larger cost threshold, so each node reaches farther neighbours: "
@@ -188,14 +207,18 @@ def edge_connections(roadmap: Roadmap, edges: NDArray) -> Connections:
                        g.tau[edges], g.cost[edges])
 
 
-def solve(problem: Problem, *, roadmap: Roadmap | None = None, progress: Progress = silent,
+def solve(problem: Problem, *, roadmap: Roadmap | None = None,
+          cache: NeighbourCache | None = None, progress: Progress = silent,
           max_memory: int | None = None) -> SolveResult:
     """Plan for `problem` with DFMT* (Algorithm 1) or DPRM*, as its planner settings say.
 
     SampleFree draws N samples of M_free, the cost threshold r sets the Near⁺/Near⁻ sets of
     the optimal (or fixed-τ) connections c*(x, y) < r (Section V), the planner searches them
     with lazy CollisionFree checks, and the path's trajectory π*[x₀, …, x_K] (eqns optu and
-    exptraj) is re-checked at a 10× finer collision resolution.
+    exptraj) is re-checked at a 10× finer collision resolution. With the setting
+    `time_limit` (and no `roadmap`), the planner runs in batches of growing N within that many
+    seconds and returns the cheapest path found (planning/anytime.py; README, "Anytime
+    planning"); ``result.history`` lists the batches.
 
     Parameters
     ----------
@@ -203,6 +226,10 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None, progress: Progres
         The problem with its planner settings (`Problem.with_planner` changes them).
     roadmap : Roadmap, optional
         A prebuilt roadmap, e.g. from a neighbour cache (`roadmap_from_cache`), used as given.
+    cache : NeighbourCache, optional
+        A neighbour cache (`formats.cache_file.load_cache`): its samples and Near lists
+        instead of fresh ones; with a time limit its samples, in cache order, are the growing
+        sample set.
     progress : callable, optional
         Called with a message (and done/total counts) as the work goes on.
     max_memory : int, optional
@@ -224,6 +251,12 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None, progress: Progres
     """
     config = problem.planner
     check_resolution(problem)
+    if config.time_limit is not None and roadmap is None:
+        from .anytime import anytime_solve
+
+        return anytime_solve(problem, cache=cache, progress=progress, max_memory=max_memory)
+    if roadmap is None and cache is not None:
+        roadmap = roadmap_from_cache(problem, cache, progress, max_memory)
     if roadmap is None:
         roadmap = build_roadmap(problem, progress, max_memory)
     timing = dict(roadmap.timing)

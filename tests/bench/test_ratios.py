@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import pytest
@@ -90,3 +91,12 @@ def test_ratios_are_paired_by_seed_and_follow_from_the_rows(runs, tmp_path, caps
     assert main([str(p) for p in runs] + ["--out", str(out)]) == 2  # never overwrites silently
     assert "already exist" in capsys.readouterr().err
     assert main([str(tmp_path / "missing.csv")]) == 2
+
+
+def test_anytime_rows_and_other_k0_cells_are_not_paired_with_the_plain_solves(runs):
+    rows = read_runs(runs)
+    plain = paired_ratios(rows)
+    dfmt = [r for r in rows if r["algorithm"] == "dfmt"]
+    extra = [{**r, "variant": r["variant"] + "+anytime", "cost": "1.0"} for r in dfmt]
+    extra += [{**r, "variant": r["variant"] + "@k0=4", "k0": "4", "cost": "1.0"} for r in dfmt]
+    assert json.dumps(paired_ratios(rows + extra)) == json.dumps(plain)

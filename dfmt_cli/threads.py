@@ -9,12 +9,20 @@ each of its worker processes, which already run in parallel).
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from typing import TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
+
+# one pool per process and thread count, kept between calls: a solve makes dozens of
+# map_blocks calls, and starting threads for each cost more than many of the blocks
+_pool: ThreadPoolExecutor | None = None
+_pool_key: tuple[int, int] | None = None  # (pid, threads): a forked child makes its own
+_pool_lock = threading.Lock()
+_local = threading.local()  # .worker is True on the pool's own threads
 
 
 def thread_count() -> int:
@@ -26,13 +34,42 @@ def thread_count() -> int:
         os.cpu_count() or 1)
 
 
+def _mark_worker() -> None:
+    _local.worker = True
+
+
+def _executor(threads: int) -> ThreadPoolExecutor:
+    global _pool, _pool_key
+    key = (os.getpid(), threads)
+    with _pool_lock:
+        if _pool is None or _pool_key != key:
+            if _pool is not None and _pool_key is not None and _pool_key[0] == key[0]:
+                _pool.shutdown(wait=False)  # DFMT_THREADS changed: idle threads just exit
+            _pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="dfmt",
+                                       initializer=_mark_worker)
+            _pool_key = key
+        return _pool
+
+
 def map_blocks(func: Callable[[T], R], blocks: Sequence[T]) -> list[R]:
-    """[func(b) for b in blocks], computed on up to `thread_count()` threads, in order."""
-    workers = min(thread_count(), len(blocks))
-    if workers <= 1:
+    """[func(b) for b in blocks], computed on up to `thread_count()` threads, in order.
+
+    Called from a block (a nested call), it runs its blocks in turn on that thread: the pool's
+    threads are already busy, and waiting for them from one of them could never end. When a
+    block raises, the blocks not yet started are cancelled, the running ones finish, and the
+    exception propagates (tests/test_threads.py).
+    """
+    threads = thread_count()
+    if min(threads, len(blocks)) <= 1 or getattr(_local, "worker", False):
         return [func(b) for b in blocks]
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(func, blocks))
+    futures = [_executor(threads).submit(func, b) for b in blocks]
+    try:
+        return [f.result() for f in futures]
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        wait(futures)
+        raise
 
 
 def pair_blocks(count: int, size: int = 16_384) -> list[slice]:

@@ -78,7 +78,9 @@ class AnytimeRun:
 @dataclass
 class BatchSizes:
     """The batch sizes: `FIRST_BATCH`, then `GROWTH` times more while the next batch is
-    predicted to finish, the last one sized to fit the time left.
+    predicted to finish, then one sized to fit the time left, and while time is left but no
+    batch is predicted to fit, a last try at `MIN_GROWTH` times more (abandoned if the
+    deadline comes first).
 
     A batch's seconds are modelled as c + a·W, W its work in pairs (new pairs evaluated and
     edges searched), fitted by least squares to the batches so far: small batches are mostly
@@ -131,4 +133,12 @@ class BatchSizes:
         while hi - lo > 1:
             mid = (lo + hi) // 2
             lo, hi = (mid, hi) if seconds(mid) <= remaining else (lo, mid)
-        return lo if lo >= MIN_GROWTH * N else None
+        if lo >= MIN_GROWTH * N:
+            return lo
+        # nothing is predicted to fit, yet time is left: try the smallest batch worth having.
+        # A batch the deadline cuts costs only the time that would otherwise go unused (the
+        # best earlier path is returned), and the model errs on the slow side (SAFETY, and
+        # fixed costs that shrink per pair as N grows).
+        last = math.ceil(MIN_GROWTH * N)
+        last = last if self.limit is None else min(last, self.limit)
+        return last if remaining > 0 and last > N else None

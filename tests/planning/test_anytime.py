@@ -305,3 +305,22 @@ def test_history_is_what_the_batches_found_and_when():
     assert result.plan.cost == min(b.cost for b in solved)
     assert math.isclose(sum(b.seconds for b in result.history if b.found_at is not None),
                         found[-1], rel_tol=1e-6)
+
+
+def test_batch_sizes_grow_fourfold_then_fit_the_time_left_then_make_a_last_try():
+    from dfmt_cli.planning.batches import BatchSizes
+
+    sizes = BatchSizes(limit=None, replay=None)
+    sizes.learn(0, 250, 20.0, 0.1)
+    sizes.learn(250, 1000, 25.0, 0.3)
+    assert sizes.next(2, 1000, 25.0, remaining=100.0) == 4000  # plenty of time: 4×
+    fitted = sizes.next(2, 1000, 25.0, remaining=0.5)
+    assert 1250 <= fitted < 4000  # the largest batch predicted to fit
+    # nothing predicted to fit, but time is left: the smallest batch worth having, 1.25×
+    assert sizes.next(2, 1000, 25.0, remaining=0.01) == 1250
+    assert sizes.next(2, 1000, 25.0, remaining=0.0) is None
+    capped = BatchSizes(limit=1100, replay=None)
+    capped.learn(0, 250, 20.0, 0.1)
+    assert capped.next(1, 1000, 25.0, remaining=0.01) == 1100  # a cache ends the growth
+    assert capped.next(1, 1100, 25.0, remaining=5.0) is None
+    assert BatchSizes(limit=None, replay=[250, 700]).next(1, 250, 20.0, 0.0) == 700

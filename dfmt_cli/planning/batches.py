@@ -64,7 +64,8 @@ class AnytimeRun:
             found = "abandoned" if b.status == "abandoned" else (
                 f"{b.cost:.6g}" if b.cost is not None else "no path")
             at = f" at {b.found_at:.3f}s" if b.found_at is not None else ""
-            lines.append(f"{b.role} {b.index + 1}: N = {b.N:,}, r = {b.r:.4g}: {found}{at}"
+            r = f", r = {b.r:.4g}" if math.isfinite(b.r) else ""  # none yet when abandoned
+            lines.append(f"{b.role} {b.index + 1}: N = {b.N:,}{r}: {found}{at}"
                          + ("  ← returned" if i == self.returned else ""))
         return lines
 

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
 
 from ..oracles import check_plan
-from .test_cli_solve import WALLED, check_trajectory, run, solve_json
+from .test_cli_solve import check_trajectory, run, solve_json
 
 MAZE = Path("problems/maze_di.yaml")
 CORRIDOR = Path("problems/corridor_di.yaml")
@@ -52,22 +51,3 @@ def test_bdfmt_with_a_neighbour_cache(tmp_path):
     assert any("neighbour cache" in note for note in docs["bdfmt"]["notes"])
     # the same cached samples and threshold: never cheaper than the graph's shortest path
     assert docs["bdfmt"]["cost"] >= docs["dprm"]["cost"] * (1 - 1e-12)
-
-
-@pytest.mark.parametrize(("case", "start"), [
-    ("walled-off goal", "[0.1, 0.1, 0, 0]"),
-    ("start leaving the state bounds", "[0.0, 0.5, -1.0, 0]"),
-])
-def test_bdfmt_without_a_path_fails_with_exit_1_and_both_trees(tmp_path, case, start):
-    problem = tmp_path / "p.yaml"
-    problem.write_text(WALLED.replace("start: [0.1, 0.1, 0, 0]", f"start: {start}"))
-    out = tmp_path / "out"
-    res = run("solve", problem, "--out", out, "--samples", "600", "--algorithm", "bdfmt")
-    assert res.exit_code == 1, res.output
-    assert "failed" in res.output and "Traceback" not in res.output
-    doc = json.loads((out / "trajectory.json").read_text())
-    assert doc["status"] == "failed" and "trees met" in doc["reason"]
-    assert doc["cost"] is None and doc["waypoints"] == [] and doc["segments"] == []
-    assert (out / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # the backward tree grew from the goal region even where the forward one could not start
-    assert doc["counts"]["tree_size"] > 1

@@ -193,16 +193,18 @@ goal: {center: [0.9, 0.9, 0, 0], radius: 0.05}
 """
 
 
+@pytest.mark.parametrize("algorithm", ["dfmt", "bdfmt"])
 @pytest.mark.parametrize(("case", "start"), [
     ("walled-off goal", "[0.1, 0.1, 0, 0]"),
     # on the lower x bound moving outwards at the lowest speed: every edge leaves M at once
     ("start leaving the state bounds", "[0.0, 0.5, -1.0, 0]"),
 ])
-def test_a_problem_without_a_path_fails_with_exit_1_a_reason_and_no_cost(tmp_path, case, start):
+def test_a_problem_without_a_path_fails_with_exit_1_a_reason_and_no_cost(tmp_path, case, start,
+                                                                          algorithm):
     problem = tmp_path / "p.yaml"
     problem.write_text(WALLED.replace("start: [0.1, 0.1, 0, 0]", f"start: {start}"))
     out = tmp_path / "out"
-    res = run("solve", problem, "--out", out, "--samples", "600")
+    res = run("solve", problem, "--out", out, "--samples", "600", "--algorithm", algorithm)
     assert res.exit_code == 1, res.output
     assert "failed" in res.output and "Traceback" not in res.output
     doc = json.loads((out / "trajectory.json").read_text())
@@ -211,7 +213,11 @@ def test_a_problem_without_a_path_fails_with_exit_1_a_reason_and_no_cost(tmp_pat
     assert doc["waypoints"] == [] and doc["segments"] == [] and "verification" not in doc
     assert sorted(p.name for p in out.iterdir()) == ["plot.png", "trajectory.json"]
     assert (out / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    if case.startswith("start"):
+    if algorithm == "bdfmt":
+        assert "trees met" in doc["reason"]
+        # the backward tree grew from the goal region even where the forward one could not start
+        assert doc["counts"]["tree_size"] > 1
+    elif case.startswith("start"):
         assert doc["counts"]["tree_size"] == 1  # not a single edge from the start was feasible
     else:
         # the tree grew, yet nothing it reached lies in (or beyond) the walls' corner

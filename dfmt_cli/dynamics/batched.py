@@ -114,3 +114,12 @@ def spd_solve(G: NDArray, b: NDArray) -> NDArray:
     s = np.sqrt(np.einsum("pii->pi", G))
     y = np.linalg.solve(G / (s[:, :, None] * s[:, None, :]), (b / s)[:, :, None])[:, :, 0]
     return y / s
+
+
+def indexed_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray
+                  ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
+    """A compiled τ* kernel's arguments for the pairs X0[i0[k]] → X1[i1[k]]: the states and
+    indices as contiguous float and int64 arrays, and the outputs τ and c (uninitialised)."""
+    i0 = np.ascontiguousarray(i0, dtype=np.int64)
+    return (np.ascontiguousarray(X0, dtype=float), np.ascontiguousarray(X1, dtype=float), i0,
+            np.ascontiguousarray(i1, dtype=np.int64), np.empty(i0.size), np.empty(i0.size))

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..threads import map_blocks, pair_blocks
-from .batched import rowdot, rows_matmul
+from .batched import indexed_pairs, rowdot, rows_matmul
 from .system import System
 
 _SQRT3 = np.sqrt(3.0)
@@ -148,11 +148,7 @@ def closed_form_tau_star_indexed(system: System, X0: NDArray, X1: NDArray, i0: N
     from .double_integrator_jit import tau_star_pairs
 
     L, cp, cv = _whitened_drift(system)
-    X0 = np.ascontiguousarray(X0, dtype=float)
-    X1 = np.ascontiguousarray(X1, dtype=float)
-    i0 = np.ascontiguousarray(i0, dtype=np.int64)
-    i1 = np.ascontiguousarray(i1, dtype=np.int64)
-    tau, cost = np.empty(i0.size), np.empty(i0.size)
+    X0, X1, i0, i1, tau, cost = indexed_pairs(X0, X1, i0, i1)
 
     def block(sl: slice) -> None:  # each pair on its own: blocks may run on any thread
         tau_star_pairs(X0, X1, i0[sl], i1[sl], L, cp, cv, float(tau_max), tau[sl], cost[sl])

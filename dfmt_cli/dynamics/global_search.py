@@ -24,6 +24,7 @@ from .batched import (
     back_substitute,
     equilibrated_cholesky,
     forward_substitute,
+    indexed_pairs,
     matvec,
     rowdot,
     rows_matmul,
@@ -223,11 +224,7 @@ def global_tau_star(system: System, x0: NDArray, x1: NDArray,
 def global_tau_star_indexed(system: System, X0: NDArray, X1: NDArray, i0: NDArray,
                             i1: NDArray, tau_max: float) -> tuple[NDArray, NDArray]:
     """τ* and c* for the pairs X0[i0[k]] → X1[i1[k]], without gathering the pairs' states."""
-    X0 = np.ascontiguousarray(X0, dtype=float)
-    X1 = np.ascontiguousarray(X1, dtype=float)
-    i0 = np.ascontiguousarray(i0, dtype=np.int64)
-    i1 = np.ascontiguousarray(i1, dtype=np.int64)
-    tau, cost = np.empty(i0.size), np.empty(i0.size)
+    X0, X1, i0, i1, tau, cost = indexed_pairs(X0, X1, i0, i1)
 
     def block(sl: slice) -> None:  # each pair on its own: blocks may run on any thread
         tau[sl], cost[sl] = _compiled_level(system, X0, X1, i0[sl], i1[sl], tau_max,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import shapely
 
@@ -25,10 +27,48 @@ def test_consecutive_samples_are_closer_than_the_resolution():
     x1 = rng.uniform(BOUNDS.lower, BOUNDS.upper, (20, 4))
     conns = steer(DI, x0, x1)
     states, steps = ch.sample_edges(conns)
+    assert states.shape == (20, steps.max() + 1, 4)  # (P, S + 1, n)
     for i in range(20):
         pos = states[i, : steps[i] + 1, :2]
         assert np.linalg.norm(np.diff(pos, axis=0), axis=1).max() < 0.002
         assert np.allclose(states[i, steps[i]], x1[i], atol=1e-9)
+    # a finer resolution on request (the end-to-end verification samples ten times finer)
+    fine, fine_steps = ch.sample_edges(conns, resolution=0.0005)
+    for i in range(20):
+        pos = fine[i, : fine_steps[i] + 1, :2]
+        assert np.linalg.norm(np.diff(pos, axis=0), axis=1).max() < 0.0005
+        assert np.allclose(fine[i, fine_steps[i]], x1[i], atol=1e-9)
+
+
+def test_a_state_is_valid_only_inside_the_bounds_and_outside_every_obstacle():
+    box = Box(np.array([0.4, 0.4]), np.array([0.6, 0.6]))
+    states = np.array([[0.2, 0.2, 0.0, 0.0],    # free
+                       [0.5, 0.5, 0.0, 0.0],    # inside the box
+                       [0.6, 0.45, 0.0, 0.0],   # on its face
+                       [0.2, 0.2, 1.5, 0.0],    # too fast
+                       [1.2, 0.2, 0.0, 0.0],    # outside the workspace
+                       [0.5, 0.5, 0.0, -2.0]])  # in the box and too fast
+    assert checker([box]).states_valid(states).tolist() == [True] + [False] * 5
+
+
+def test_an_edges_samples_do_not_depend_on_the_other_edges_it_is_sampled_with():
+    """The same bits alone or in any batch (what lets planners check edges speculatively), and
+    the resolution holds for every edge, also those that cross an obstacle."""
+    wall = Box(np.array([0.45, 0.0]), np.array([0.55, 0.6]))
+    rng = np.random.default_rng(5)
+    x0 = rng.uniform(BOUNDS.lower, BOUNDS.upper, (30, 4)) * [1, 1, 0.5, 0.5]
+    x1 = rng.uniform(BOUNDS.lower, BOUNDS.upper, (30, 4)) * [1, 1, 0.5, 0.5]
+    conns = steer(DI, x0, x1)
+    ch = checker([wall], resolution=0.01)
+    states, steps = ch.sample_edges(conns)
+    assert len(set(steps.tolist())) > 5  # edges of many lengths share the batch
+    assert 3 < (~ch.edges_free(conns)).sum() < 27  # some of them cross the wall
+    for i in range(30):
+        alone, alone_steps = ch.sample_edges(conns.subset(slice(i, i + 1)))
+        assert alone_steps[0] == steps[i]
+        assert np.array_equal(alone[0, : steps[i] + 1], states[i, : steps[i] + 1])
+        gaps = np.linalg.norm(np.diff(states[i, : steps[i] + 1, :2], axis=0), axis=1)
+        assert gaps.max() < 0.01
 
 
 def test_an_edge_through_a_wall_collides_although_both_ends_are_free():
@@ -69,14 +109,32 @@ def test_touching_an_obstacle_counts_as_collision():
     assert checker([box]).edges_free(below)[0]
 
 
+def test_an_empty_batch_of_connections_is_checked_and_sampled_as_empty():
+    wall = Box(np.array([0.45, 0.0]), np.array([0.55, 1.0]))
+    none = steer(DI, np.zeros((0, 4)), np.zeros((0, 4)))
+    ch = checker([wall])
+    assert ch.edges_free(none).shape == (0,)
+    states, steps = ch.sample_edges(none)
+    assert states.shape[0] == 0 and states.shape[2] == 4 and steps.shape == (0,)
+
+
 def test_counts_are_kept():
     ch = checker([Box(np.array([0.0, 0.0]), np.array([0.1, 0.1]))])
     conns = steer(DI, np.full((3, 4), 0.5), np.full((3, 4), 0.55) * [1, 1, 0, 0])
     _, steps = ch.sample_edges(conns)
+    t0 = time.perf_counter()
     ch.edges_free(conns)
+    wall = time.perf_counter() - t0
+    assert 0 < ch.stats.seconds <= wall  # the time spent inside the checker
+    first = ch.stats.seconds
+    ch.edges_free(conns.subset(slice(0, 0)))
+    assert first <= ch.stats.seconds <= time.perf_counter() - t0
     # three identical free edges: each one's segments at the collision sampling are tested once
     assert steps[0] == steps[1] == steps[2] > 16
     assert ch.stats.edges_checked == 3 and ch.stats.segments_checked == 3 * steps[0]
+    # the counts add up over calls (a solve's counts are the sum over its check calls)
+    ch.edges_free(conns.subset(slice(0, 2)))
+    assert ch.stats.edges_checked == 5 and ch.stats.segments_checked == 5 * steps[0]
 
 
 def test_a_coarse_resolution_still_rejects_an_edge_through_a_small_obstacle():
@@ -97,6 +155,7 @@ def test_verdicts_do_not_depend_on_the_other_edges_of_a_call():
     conns = steer(DI, x0, x1)
     ch = checker(boxes, resolution=0.01)
     together = ch.edges_free(conns)
+    assert together.dtype == bool  # a mask: conns.subset(together) are the free edges
     assert 5 < together.sum() < 75  # a mix of free and colliding edges
     alone = [ch.edges_free(conns.subset(slice(i, i + 1)))[0] for i in range(80)]
     assert together.tolist() == alone

@@ -7,7 +7,7 @@ import pytest
 
 from dfmt_cli import presets
 from dfmt_cli.planning.graph import NeighbourGraph
-from dfmt_cli.planning.neighbours import all_pairs, near_forward
+from dfmt_cli.planning.neighbours import all_pairs, concat, near_forward
 
 from ..helpers import random_controllable, unstable_system
 
@@ -39,6 +39,46 @@ def test_pruned_neighbour_sets_equal_brute_force_all_pairs(name, connection):
     assert np.all(pruned.cost < r)
 
 
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_the_fixed_tau_query_is_exact_no_wasted_cost_evaluations(name):
+    """For a fixed τ, c(τ) < r is a Euclidean ball in whitened coordinates (module doc): the
+    candidates are exactly the neighbours, every exact evaluation finds one."""
+    system, lo, hi, (_, r), tau = CASES[name]
+    X = np.random.default_rng(4).uniform(lo, hi, (300, system.n))
+    pruned = near_forward(system, X, X, r, connection="fixed", tau=tau, same_set=True)
+    assert len(pruned) == len(all_pairs(system, X, X, r, connection="fixed", tau=tau,
+                                        same_set=True)) > 250
+    assert pruned.evaluated == len(pruned)
+
+
+@pytest.mark.parametrize("factor", [1.0, 1.5])
+def test_no_fixed_tau_connection_is_cheaper_than_its_duration(factor):
+    """c(τ) = τ + control energy ≥ τ: with τ ≥ r no pair is a neighbour."""
+    system, lo, hi, (_, r), _ = CASES["di2"]
+    X = np.random.default_rng(5).uniform(lo, hi, (100, system.n))
+    for pairs in (near_forward(system, X, X, r, connection="fixed", tau=factor * r),
+                  all_pairs(system, X, X, r, connection="fixed", tau=factor * r)):
+        assert len(pairs) == 0 and pairs.src.dtype == pairs.dst.dtype == np.int64
+    g = NeighbourGraph.from_pairs(100, near_forward(system, X, X, r, connection="fixed",
+                                                    tau=factor * r))
+    assert g.num_edges == 0 and g.out_degree.tolist() == g.in_degree.tolist() == [0] * 100
+
+
+@pytest.mark.parametrize("connection", ["optimal", "fixed"])
+def test_one_or_no_source_or_target_is_the_same_search(connection):
+    system, lo, hi, (r, r_fixed), tau = CASES["di2"]
+    r = r_fixed if connection == "fixed" else r
+    rng = np.random.default_rng(7)
+    X = rng.uniform(lo, hi, (200, 4))
+    for S, T in ((X[:1], X), (X, X[:1]), (X[:0], X), (X, X[:0])):
+        a = near_forward(system, S, T, r, connection=connection, tau=tau)
+        b = all_pairs(system, S, T, r, connection=connection, tau=tau)
+        assert np.array_equal(a.src, b.src) and np.array_equal(a.dst, b.dst)
+        assert np.array_equal(a.cost, b.cost) and np.array_equal(a.tau, b.tau)
+        assert len(a) == 0 or min(S.shape[0], T.shape[0]) == 1
+    assert len(near_forward(system, X[:1], X, r, connection=connection, tau=tau)) > 3
+
+
 def test_sources_and_targets_may_differ():
     system, lo, hi, (r, _), _ = CASES["di2"]
     rng = np.random.default_rng(2)
@@ -46,6 +86,24 @@ def test_sources_and_targets_may_differ():
     a = near_forward(system, S, T, r)
     b = all_pairs(system, S, T, r)
     assert np.array_equal(a.src, b.src) and np.array_equal(a.dst, b.dst)
+
+
+def test_shifted_and_joined_pair_sets_keep_every_pair_and_count_every_evaluation():
+    """How the start and goal join the samples (roadmap.py): their pairs renumbered and
+    appended, and the exact evaluations summed (the solve reports them as cost_evaluations)."""
+    system, lo, hi, (r, _), _ = CASES["di2"]
+    rng = np.random.default_rng(6)
+    S, T = rng.uniform(lo, hi, (30, 4)), rng.uniform(lo, hi, (40, 4))
+    a, b = all_pairs(system, S, T, r), all_pairs(system, T, S, r)
+    assert a.evaluated == b.evaluated == 30 * 40 and len(a) > 10 and len(b) > 10
+    moved = a.shifted(100, 7)
+    assert moved.evaluated == a.evaluated
+    assert np.array_equal(moved.src, a.src + 100) and np.array_equal(moved.dst, a.dst + 7)
+    both = concat([moved, b])
+    assert both.evaluated == 2 * 30 * 40 and len(both) == len(a) + len(b)
+    assert np.array_equal(both.src, np.concatenate([a.src + 100, b.src]))
+    assert np.array_equal(both.cost, np.concatenate([a.cost, b.cost]))
+    assert np.array_equal(both.tau, np.concatenate([a.tau, b.tau]))
 
 
 def test_backward_lists_are_the_transpose_of_the_forward_lists():
@@ -57,6 +115,14 @@ def test_backward_lists_are_the_transpose_of_the_forward_lists():
     bwd = {(int(i), j, float(c)) for j in range(200)
            for i, c in zip(g.bwd_indices[g.backward(j)], g.bwd_cost[g.backward(j)], strict=True)}
     assert fwd == bwd and len(fwd) == g.num_edges
+    # each Near⁺ list sorted by target, each Near⁻ list by source (DFMT*'s tie rule reads them
+    # in that order), and an edge id names the same edge both ways
+    for i in range(200):
+        assert np.all(np.diff(g.successors(i)) > 0)
+        assert np.all(np.diff(g.bwd_indices[g.backward(i)]) > 0)
+        e = g.bwd_edge[g.backward(i)]
+        assert np.all(g.indices[e] == i) and np.array_equal(g.src[e], g.bwd_indices[g.backward(i)])
+        assert np.array_equal(g.cost[e], g.bwd_cost[g.backward(i)])
     # drift makes the graph directed: some edge has no reverse
     assert any((j, i) not in {(a, b) for a, b, _ in fwd} for i, j, _ in fwd)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import heapq
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -40,9 +41,33 @@ def checker_for(graph, blocked, calls):
     return check
 
 
+class Reference(NamedTuple):
+    """What a reference run found: the path and its cost (None on failure), the distinct edges
+    asked about, the tree (child → parent) and the number of nodes expanded."""
+
+    path: list[int] | None
+    cost: float | None
+    asked: set[tuple[int, int]]
+    parent: dict[int, int]
+    tree_size: int
+    expanded: int
+
+
+def assert_same_run(plan, ref):
+    """The plan is the reference's: path, cost, counts and the whole tree (−1: root, unreached)."""
+    assert (plan.path.tolist() if plan.solved else None) == ref.path
+    if ref.path is not None:
+        assert plan.cost == pytest.approx(ref.cost, rel=1e-12)
+    assert plan.collision_checks == len(ref.asked) and plan.expanded == ref.expanded
+    assert plan.tree_size == ref.tree_size
+    expected = np.full(plan.parent.size, -1)
+    expected[list(ref.parent)] = list(ref.parent.values())
+    assert plan.parent.tolist() == expected.tolist()
+
+
 def literal_algorithm_1(graph, start, goal, blocked):
-    """Algorithm 1 transcribed line by line, one x at a time (the reference): path, cost, the
-    distinct edges that reached line 9 and the tree's size (path and cost None on failure)."""
+    """Algorithm 1 transcribed line by line, one x at a time (the reference); `expanded`
+    counts the nodes z of line 3 that were not in the goal region."""
     N = graph.num_nodes
     asked = set()
     cost = {start: 0.0}
@@ -50,7 +75,9 @@ def literal_algorithm_1(graph, start, goal, blocked):
     W = set(range(N)) - {start}
     H = {start}
     z = start
+    expanded = 0
     while not goal[z]:
+        expanded += 1
         H_new = set()
         X_near = [int(x) for x in graph.indices[graph.forward(z)] if int(x) in W]
         for x in X_near:
@@ -65,12 +92,47 @@ def literal_algorithm_1(graph, start, goal, blocked):
                 W.discard(x)
         H = (H | H_new) - {z}
         if not H:
-            return None, None, asked, len(cost)
+            return Reference(None, None, asked, parent, len(cost), expanded)
         z = min(H, key=lambda v: (cost[v], v))
     path = [z]
     while path[-1] in parent:
         path.append(parent[path[-1]])
-    return path[::-1], cost[z], asked, len(cost)
+    return Reference(path[::-1], cost[z], asked, parent, len(cost), expanded)
+
+
+def literal_dprm(graph, start, goal, blocked):
+    """DPRM*'s specification transcribed (the reference): Dijkstra from the start that asks
+    about an edge (u, v) exactly when u is settled and Cost[u] + c(u, v) would improve an
+    unsettled v; `expanded` counts the settled nodes."""
+    cost, parent, settled, asked = {start: 0.0}, {}, set(), set()
+    queue = [(0.0, start)]
+    while queue:
+        c_u, u = heapq.heappop(queue)
+        if u in settled or c_u > cost[u]:
+            continue
+        settled.add(u)
+        if goal[u]:
+            path = [u]
+            while path[-1] in parent:
+                path.append(parent[path[-1]])
+            return Reference(path[::-1], c_u, asked, parent, len(cost), len(settled))
+        sl = graph.forward(u)
+        for v, c in zip(graph.indices[sl].tolist(), graph.cost[sl].tolist(), strict=True):
+            if v in settled or c_u + c >= cost.get(v, np.inf):
+                continue
+            asked.add((u, v))
+            if (u, v) not in blocked:
+                cost[v], parent[v] = c_u + c, u
+                heapq.heappush(queue, (c_u + c, v))
+    return Reference(None, None, asked, parent, len(cost), len(settled))
+
+
+def assert_failed_plan(plan, words):
+    """A failure: the reason, no path, no cost, no per-edge data (empty, never None)."""
+    assert plan.status == "failed" and not plan.solved and words in plan.reason
+    assert plan.path.size == 0 and plan.path.dtype.kind == "i"
+    assert plan.cost == float("inf")
+    assert plan.edge_tau.shape == plan.edge_cost.shape == (0,)
 
 
 @pytest.mark.parametrize("ties", [False, True])
@@ -81,19 +143,16 @@ def test_batched_dfmt_equals_the_literal_algorithm(seed, lookahead, ties):
     calls = []
     plan = dfmt(graph, 0, goal, checker_for(graph, blocked, calls), lookahead=lookahead)
     ref = literal_algorithm_1(graph, 0, goal, blocked)
-    assert plan.tree_size == ref[3]
-    if ref[0] is None:
-        assert plan.status == "failed" and "wavefront" in plan.reason
-        assert not np.isfinite(plan.cost) and plan.path.size == 0
+    # the counts are Algorithm 1's own, whatever was checked speculatively
+    assert_same_run(plan, ref)
+    if ref.path is None:
+        assert_failed_plan(plan, f"wavefront H emptied before reaching the goal region "
+                                 f"({ref.expanded} nodes expanded)")
     else:
-        assert plan.solved
-        assert plan.path.tolist() == ref[0]
-        assert plan.cost == pytest.approx(ref[1], rel=1e-12)
+        assert plan.solved and plan.reason == ""
         assert plan.edge_cost.sum() == pytest.approx(plan.cost, rel=1e-12)
-        # the count is Algorithm 1's own, whatever was checked speculatively
-        assert plan.collision_checks == len(ref[2])
         checked = {p for call in calls for p in call}
-        assert ref[2] <= checked
+        assert ref.asked <= checked
 
 
 @pytest.mark.parametrize("planner", [dfmt, dprm])
@@ -110,10 +169,12 @@ def test_speculative_checks_share_calls_without_changing_the_plan(planner):
     assert len(ahead_calls) < 0.75 * len(lazy_calls)
 
 
+@pytest.mark.parametrize("ties", [False, True])
 @pytest.mark.parametrize("lookahead", [0, 6])
 @pytest.mark.parametrize("seed", range(8))
-def test_dprm_is_dijkstra_on_the_collision_free_graph_and_dfmt_never_beats_it(seed, lookahead):
-    graph, blocked, goal = random_graph(seed)
+def test_dprm_is_dijkstra_on_the_collision_free_graph_and_dfmt_never_beats_it(seed, lookahead,
+                                                                              ties):
+    graph, blocked, goal = random_graph(seed, ties=ties)
     plan = dprm(graph, 0, goal, checker_for(graph, blocked, []), lookahead=lookahead)
     src = np.repeat(np.arange(graph.num_nodes), np.diff(graph.indptr))
     free = np.array([(int(a), int(b)) not in blocked for a, b in
@@ -122,14 +183,19 @@ def test_dprm_is_dijkstra_on_the_collision_free_graph_and_dfmt_never_beats_it(se
                    shape=(graph.num_nodes,) * 2)
     dist = dijkstra(M, indices=0)
     best = dist[goal].min()
+    ref = literal_dprm(graph, 0, goal, blocked)
+    assert_same_run(plan, ref)
     if np.isfinite(best):
         assert plan.solved and plan.cost == pytest.approx(best, rel=1e-12)
         assert goal[plan.path[-1]]
+        if not ties:  # settled: every node strictly closer than the goal, then the goal node
+            assert plan.expanded == np.count_nonzero(dist < best) + 1
         fmt = dfmt(graph, 0, goal, checker_for(graph, blocked, []))
         if fmt.solved:
             assert fmt.cost >= plan.cost * (1 - 1e-12)
     else:
-        assert not plan.solved and "not reachable" in plan.reason
+        assert plan.expanded == np.count_nonzero(np.isfinite(dist))
+        assert_failed_plan(plan, f"not reachable in the graph ({ref.expanded} nodes settled)")
 
 
 @pytest.mark.parametrize("planner", [dfmt, dprm])
@@ -160,13 +226,14 @@ def test_an_unreachable_goal_is_a_failure_with_a_reason_never_a_partial_cost():
     M = csr_matrix((graph.cost[src_free], (src[src_free], graph.indices[src_free])),
                    shape=(graph.num_nodes,) * 2)
     reachable = int(np.isfinite(dijkstra(M, indices=0)).sum())
-    trees = {"dfmt": literal_algorithm_1(graph, 0, goal, blocked)[3], "dprm": reachable}
+    refs = {"dfmt": literal_algorithm_1(graph, 0, goal, blocked),
+            "dprm": literal_dprm(graph, 0, goal, blocked)}
     assert reachable > 10  # a real search happened before giving up
+    assert refs["dprm"].tree_size == refs["dprm"].expanded == reachable
     for planner, words in ((dfmt, "wavefront H emptied"), (dprm, "not reachable")):
         plan = planner(graph, 0, goal, checker_for(graph, blocked, []))
-        assert plan.status == "failed" and words in plan.reason
-        assert plan.path.size == 0 and plan.cost == float("inf")
-        assert plan.tree_size == trees[planner.__name__]
+        assert_failed_plan(plan, words)
+        assert_same_run(plan, refs[planner.__name__])
 
 
 def test_peek_lists_the_smallest_live_queue_entries_in_order_without_popping():
@@ -179,3 +246,32 @@ def test_peek_lists_the_smallest_live_queue_entries_in_order_without_popping():
     odd = [e for e in sorted(heap) if e[1] % 2][:7]
     assert peek(heap, 7, lambda c, v: v % 2 == 1) == odd
     assert heap == before and peek([], 5) == []
+
+
+def graph_of(num_nodes, edges):
+    """A NeighbourGraph from {(i, j): cost}."""
+    src, dst = (np.array(v, dtype=np.int64) for v in zip(*edges, strict=True))
+    cost = np.array(list(edges.values()))
+    return NeighbourGraph.from_pairs(num_nodes, PairSet(src, dst, cost, 0.5 * cost))
+
+
+@pytest.mark.parametrize("lookahead", [0, 6])
+def test_two_nodes_joining_h_together_both_offer_a_parent_and_the_cheaper_one_wins(lookahead):
+    """Line 8 over H after one iteration added two nodes at once: x = 3's edge from the start is
+    in collision, so its y_min must be chosen among the new nodes 1 and 2 — node 1 (1 + 1 = 2)
+    beats node 2 (1.5 + 0.75 = 2.25), whichever joined H last."""
+    graph = graph_of(4, {(0, 1): 1.0, (0, 2): 1.5, (0, 3): 10.0, (1, 3): 1.0, (2, 3): 0.75})
+    goal = np.array([False, False, False, True])
+    blocked = {(0, 3)}
+    plan = dfmt(graph, 0, goal, checker_for(graph, blocked, []), lookahead=lookahead)
+    assert plan.solved and plan.path.tolist() == [0, 1, 3] and plan.cost == 2.0
+    assert_same_run(plan, literal_algorithm_1(graph, 0, goal, blocked))
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_dfmt_equals_the_literal_algorithm_on_sparse_graphs(seed):
+    """Sparse graphs, where X_near often holds just one or two nodes (the batched bookkeeping
+    has special cases there)."""
+    graph, blocked, goal = random_graph(100 + seed, N=60, p=0.06)
+    plan = dfmt(graph, 0, goal, checker_for(graph, blocked, []))
+    assert_same_run(plan, literal_algorithm_1(graph, 0, goal, blocked))

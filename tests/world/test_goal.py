@@ -63,3 +63,15 @@ def test_goal_membership_agrees_with_the_oracle_on_random_points():
     assert b.contains(pts).tolist() == [in_goal(spec_b, p) for p in pts]
     assert box.contains(pts).tolist() == [in_goal(spec_x, p) for p in pts]
     assert min(b.contains(pts).sum(), box.contains(pts).sum()) > 150  # both sides are tested
+
+
+def test_goal_membership_is_per_state_for_any_batch_shape():
+    """(K, S, n) states, as a batch of sampled edges: one verdict per state, as for one row."""
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(-0.3, 0.5, (5, 7, 3))
+    for goal in (ball([0.2, -0.1, 0.3], 0.4),
+                 BoxGoal(np.array([-0.2, -0.3, 0.0]), np.array([0.3, 0.1, 0.5]))):
+        inside = goal.contains(pts)
+        assert inside.shape == (5, 7)
+        assert inside.tolist() == [goal.contains(row).tolist() for row in pts]
+        assert 0 < inside.sum() < inside.size

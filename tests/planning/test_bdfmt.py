@@ -138,7 +138,7 @@ def test_bdfmt_equals_its_literal_pseudocode(seed, lookahead, ties, termination)
         assert plan.status == "failed" and "emptied before the trees met" in plan.reason
         assert plan.path.size == 0 and plan.cost == INF
     else:
-        assert plan.solved and plan.path.tolist() == path
+        assert plan.solved and plan.reason == "" and plan.path.tolist() == path
         assert plan.cost == pytest.approx(cost, rel=1e-12)
         check_plan_against_graph(plan, graph, goal)
         assert plan.cost >= dijkstra_cost(graph, 0, goal, blocked) * (1 - 1e-12)

@@ -32,6 +32,7 @@ def test_consecutive_samples_are_closer_than_the_resolution():
         pos = states[i, : steps[i] + 1, :2]
         assert np.linalg.norm(np.diff(pos, axis=0), axis=1).max() < 0.002
         assert np.allclose(states[i, steps[i]], x1[i], atol=1e-9)
+        assert np.allclose(states[i, steps[i]:], x1[i], atol=1e-9)  # then x(τ) to the end
     # a finer resolution on request (the end-to-end verification samples ten times finer)
     fine, fine_steps = ch.sample_edges(conns, resolution=0.0005)
     for i in range(20):
@@ -115,7 +116,17 @@ def test_an_empty_batch_of_connections_is_checked_and_sampled_as_empty():
     ch = checker([wall])
     assert ch.edges_free(none).shape == (0,)
     states, steps = ch.sample_edges(none)
-    assert states.shape[0] == 0 and states.shape[2] == 4 and steps.shape == (0,)
+    assert states.shape == (0, 1, 4) and steps.shape == (0,)  # (P, S + 1, n), S = 0 steps
+
+
+def test_without_control_bounds_every_edge_is_within_them_in_both_forms():
+    conns = steer(DI, np.full((5, 4), 0.2), np.full((5, 4), 0.6))
+    ch = checker()
+    lam0 = np.zeros((5, 4))  # no bounds: the costates are not even looked at
+    for within in (ch.control_verdicts(lam0, conns.tau),
+                   ch.control_verdicts_numpy(lam0, conns.tau)):
+        assert within.dtype == bool and within.tolist() == [True] * 5  # a mask, ~ applies
+    assert ch.stats.control_rejected == 0
 
 
 def test_counts_are_kept():
@@ -135,6 +146,10 @@ def test_counts_are_kept():
     # the counts add up over calls (a solve's counts are the sum over its check calls)
     ch.edges_free(conns.subset(slice(0, 2)))
     assert ch.stats.edges_checked == 5 and ch.stats.segments_checked == 5 * steps[0]
+    # and so do the rejections: an edge through the box, twice
+    through = steer(DI, [[0.05, 0.3, 0.0, 0.0]], [[0.05, 0.0, 0.0, 0.0]], tau=1.0)
+    assert not ch.edges_free(through)[0] and not ch.edges_free(through)[0]
+    assert ch.stats.collision_rejected == 2 and ch.stats.control_rejected == 0
 
 
 def test_a_coarse_resolution_still_rejects_an_edge_through_a_small_obstacle():

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -65,11 +66,26 @@ def test_the_compiled_checker_equals_the_numpy_checker_and_counts_apart(name):
     b = CollisionChecker(p.system, p.bounds, p.workspace, p.collision_resolution,
                          controls=p.control_bounds)
     free = a.edges_free(conns)
-    assert np.array_equal(free, b.edges_free_numpy(conns))
+    t0 = time.perf_counter()
+    numpy_free = b.edges_free_numpy(conns)
+    wall = time.perf_counter() - t0
+    assert numpy_free.dtype == free.dtype == bool and np.array_equal(free, numpy_free)
+    assert 0 < b.stats.seconds <= wall  # the time spent inside the numpy checker
     assert a.stats.control_rejected == b.stats.control_rejected > 20
     assert a.stats.collision_rejected == b.stats.collision_rejected > 20
     assert a.stats.segments_checked == b.stats.segments_checked
     assert a.stats.control_rejected + a.stats.collision_rejected + free.sum() == len(conns)
+    # both forms add their counts up over calls (a solve's counts are the sum of its calls)
+    first = b.stats.seconds
+    half, none = conns.subset(slice(0, len(conns) // 2)), conns.subset(slice(0, 0))
+    for check in (a.edges_free, b.edges_free_numpy):
+        more = check(half)
+        assert check(none).shape == (0,)
+    assert b.stats.seconds >= first
+    assert a.stats == dataclasses.replace(b.stats, seconds=a.stats.seconds)
+    assert a.stats.edges_checked == len(conns) + len(half)
+    assert a.stats.control_rejected + a.stats.collision_rejected == (
+        len(conns) + len(half) - free.sum() - more.sum())
     # the control verdict alone: an edge that breaks the bounds is never free
     lam0 = initial_costates(p.system, conns)
     within = a.control_verdicts(lam0, conns.tau)

@@ -8,6 +8,7 @@ import pytest
 from dfmt_cli import presets
 from dfmt_cli.planning.graph import NeighbourGraph
 from dfmt_cli.planning.neighbours import all_pairs, concat, near_forward
+from dfmt_cli.planning.time_slices import time_slices
 
 from ..helpers import random_controllable, unstable_system
 
@@ -59,6 +60,9 @@ def test_no_fixed_tau_connection_is_cheaper_than_its_duration(factor):
     for pairs in (near_forward(system, X, X, r, connection="fixed", tau=factor * r),
                   all_pairs(system, X, X, r, connection="fixed", tau=factor * r)):
         assert len(pairs) == 0 and pairs.src.dtype == pairs.dst.dtype == np.int64
+    # the search knows without a single exact cost; the brute force pays for every pair
+    assert near_forward(system, X, X, r, connection="fixed", tau=factor * r).evaluated == 0
+    assert all_pairs(system, X, X, r, connection="fixed", tau=factor * r).evaluated == 100 * 100
     g = NeighbourGraph.from_pairs(100, near_forward(system, X, X, r, connection="fixed",
                                                     tau=factor * r))
     assert g.num_edges == 0 and g.out_degree.tolist() == g.in_degree.tolist() == [0] * 100
@@ -76,6 +80,7 @@ def test_one_or_no_source_or_target_is_the_same_search(connection):
         assert np.array_equal(a.src, b.src) and np.array_equal(a.dst, b.dst)
         assert np.array_equal(a.cost, b.cost) and np.array_equal(a.tau, b.tau)
         assert len(a) == 0 or min(S.shape[0], T.shape[0]) == 1
+        assert a.evaluated == 0 or min(S.shape[0], T.shape[0]) == 1  # nothing to evaluate
     assert len(near_forward(system, X[:1], X, r, connection=connection, tau=tau)) > 3
 
 
@@ -134,3 +139,10 @@ def test_the_transpose_sort_is_a_stable_sort(num_nodes):
     nodes = np.random.default_rng(num_nodes % 97).integers(0, num_nodes, 20_000)
     assert np.array_equal(_stable_node_argsort(nodes, num_nodes),
                           np.argsort(nodes, kind="stable"))
+
+
+def test_the_time_slices_cover_zero_to_r_geometrically_towards_r():
+    """time_slices(r, J, ratio): 0 = b₀ < b₁ < … < b_J = r with b_{j+1} = ratio · b_j."""
+    b = time_slices(2.0, count=5, ratio=1.5)
+    assert b.size == 6 and b[0] == 0.0 and b[-1] == 2.0
+    assert b[1:] == pytest.approx(2.0 * 1.5 ** -np.arange(4.0, -1.0, -1.0), rel=1e-15)

@@ -230,9 +230,14 @@ def test_an_unreachable_goal_is_a_failure_with_a_reason_never_a_partial_cost():
             "dprm": literal_dprm(graph, 0, goal, blocked)}
     assert reachable > 10  # a real search happened before giving up
     assert refs["dprm"].tree_size == refs["dprm"].expanded == reachable
-    for planner, words in ((dfmt, "wavefront H emptied"), (dprm, "not reachable")):
+    reasons = {  # the whole sentence a failed solve prints
+        "dfmt": "the wavefront H emptied before reaching the goal region "
+                f"({refs['dfmt'].expanded} nodes expanded)",
+        "dprm": f"the goal region is not reachable in the graph ({reachable} nodes settled)"}
+    for planner in (dfmt, dprm):
         plan = planner(graph, 0, goal, checker_for(graph, blocked, []))
-        assert_failed_plan(plan, words)
+        assert_failed_plan(plan, reasons[planner.__name__])
+        assert plan.reason == reasons[planner.__name__]
         assert_same_run(plan, refs[planner.__name__])
 
 

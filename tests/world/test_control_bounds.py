@@ -118,3 +118,32 @@ def test_the_preset_limit_functions_document_their_defaults():
     assert hi[1] == pytest.approx(0.25 * 9.81 / 2)
     assert presets.limit_options("quadrotor") == ["thrust_to_weight", "arm_length"]
     assert presets.limit_options("double_integrator") == ["max_acceleration"]
+
+
+def test_control_bounds_hold_their_boundary_per_control_for_any_batch_shape():
+    bounds = ControlBounds([-1.0, 0.0, -2.0], [1.0, 3.0, -1.0])
+    assert bounds.contains([[-1.0, 3.0, -2.0], [1.0, 0.0, -1.0]]).tolist() == [True, True]
+    for j in range(3):  # one channel just outside either end: out
+        for end, step in ((bounds.lower, -np.inf), (bounds.upper, np.inf)):
+            u = 0.5 * (bounds.lower + bounds.upper)
+            u[j] = np.nextafter(end[j], step)
+            assert bounds.contains(u).tolist() == [False], (j, step)
+    span = bounds.upper - bounds.lower
+    u = np.random.default_rng(0).uniform(bounds.lower - 0.2 * span, bounds.upper + 0.2 * span,
+                                         (5, 7, 3))
+    inside = bounds.contains(u)
+    assert inside.shape == (5, 7) and 0 < inside.sum() < inside.size
+    assert inside.tolist() == np.all((u >= bounds.lower) & (u <= bounds.upper), axis=-1).tolist()
+
+
+def test_control_bounds_in_python_name_their_fields_and_refuse_an_empty_range():
+    for make, field, words in (
+            (lambda: ControlBounds([0, "a"], [1, 1]), "control_bounds.lower[1]", "a number"),
+            (lambda: ControlBounds([0, 0], [1, "b"]), "control_bounds.upper[1]", "a number"),
+            (lambda: ControlBounds([0, 0], [1]), "control_bounds.upper",
+             "has 1 entries, control_bounds.lower has 2"),
+            (lambda: ControlBounds([-1, 1], [1, 1]), "control_bounds",
+             "channel 1 has lower 1 ≥ upper 1")):
+        with pytest.raises(DfmtError) as err:
+            make()
+        assert err.value.field == field and words in err.value.message

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dfmt_cli.errors import DfmtError
 from dfmt_cli.world.problem import BallGoal, BoxGoal
 
 from ..oracles import in_goal
@@ -75,3 +76,45 @@ def test_goal_membership_is_per_state_for_any_batch_shape():
         assert inside.shape == (5, 7)
         assert inside.tolist() == [goal.contains(row).tolist() for row in pts]
         assert 0 < inside.sum() < inside.size
+
+
+def test_the_distance_to_a_goal_is_euclidean_in_the_full_state_and_zero_inside():
+    """What a failed solve reports as the closest node's gap to the goal region."""
+    b = ball([0.2, -0.1, 0.3], 0.4)
+    direction = np.array([2.0, -1.0, 2.0]) / 3.0
+    pts = np.array([b.center, b.center + 0.39 * direction, b.center + 0.4 * direction,
+                    b.center + 1.4 * direction, b.center - 0.9 * direction])
+    assert b.distance(pts) == pytest.approx([0.0, 0.0, 0.0, 1.0, 0.5], abs=1e-15)
+    box = BoxGoal(np.array([-0.2, -0.3, 0.0]), np.array([0.3, 0.1, 0.5]))
+    pts = np.array([[0.0, 0.0, 0.2],     # inside
+                    [0.3, -0.3, 0.5],    # a corner
+                    [-0.5, 0.0, 0.2],    # below the lower face of one coordinate
+                    [0.0, 0.4, 0.2],     # above the upper face of another
+                    [0.6, -0.7, 0.2],    # beyond an edge: both gaps
+                    [-0.4, 0.3, -0.2]])  # beyond a corner: three gaps
+    assert box.distance(pts) == pytest.approx(
+        [0.0, 0.0, 0.3, 0.3, 0.5, np.sqrt(0.04 + 0.04 + 0.04)], abs=1e-15)
+    # one distance per state, for any batch shape, as for one row
+    batch = np.random.default_rng(3).uniform(-1.0, 1.0, (4, 6, 3))
+    for goal in (b, box):
+        assert goal.distance(batch).shape == (4, 6)
+        assert goal.distance(batch).tolist() == [goal.distance(row).tolist() for row in batch]
+        assert np.all((goal.distance(batch) == 0) == goal.contains(batch))
+
+
+def test_goals_normalise_what_they_are_given_and_name_their_fields():
+    b = BallGoal(center=[0, 1], radius=1)
+    assert type(b.radius) is float and b.center.dtype == float and not b.center.flags.writeable
+    box = BoxGoal(lower=[0, 0], upper=[1, 2])
+    for corner in (box.lower, box.upper):
+        assert isinstance(corner, np.ndarray) and corner.dtype == float
+        assert not corner.flags.writeable
+    assert box.representative.tolist() == [0.5, 1.0]
+    for make, field, words in (
+            (lambda: BallGoal([0, "a"], 1.0), "goal.center[1]", "must be a number"),
+            (lambda: BoxGoal([0, "a"], [1, 1]), "goal.lower[1]", "must be a number"),
+            (lambda: BoxGoal([0, 0], [1, "b"]), "goal.upper[1]", "must be a number"),
+            (lambda: BoxGoal([0, 0], [1]), "goal.upper", "has 1 entries, goal.lower has 2")):
+        with pytest.raises(DfmtError) as err:
+            make()
+        assert err.value.field == field and words in err.value.message

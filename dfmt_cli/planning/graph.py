@@ -94,11 +94,3 @@ class NeighbourGraph:
                               self.bwd_indices, self.bwd_cost, self.tau[self.bwd_edge],
                               self.indptr, self.indices, self.cost, forward_of)
 
-
-def csr_rows(indptr: NDArray, lengths: NDArray, nodes: NDArray) -> tuple[NDArray, NDArray,
-                                                                          NDArray]:
-    """The CSR rows `nodes` concatenated: their flat positions, each row's offset in that list
-    and each row's length (lengths = np.diff(indptr), passed in to be computed once)."""
-    starts, ln = indptr[nodes], lengths[nodes]
-    offsets = np.cumsum(ln) - ln
-    return np.repeat(starts - offsets, ln) + np.arange(int(ln.sum())), offsets, ln

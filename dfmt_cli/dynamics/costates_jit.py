@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..jit import kernel
+from .refine_jit import scaled_cholesky
 
 
 @kernel
@@ -102,23 +103,8 @@ def initial_costates(x0: NDArray, x1: NDArray, tau: NDArray, V: NDArray, Phi_p: 
             for j in range(n):
                 acc += Phi[i, j] * x0s[j]
             e[i] = x1s[i] - acc - k[i]
-        ok = True
-        for i in range(n):  # G = S L Lᵀ S with S = diag(√G_ii), G symmetrised
-            s_[i] = math.sqrt(G[i, i])
-        for j in range(n):
-            acc = G[j, j] / (s_[j] * s_[j])
-            for m in range(j):
-                acc -= L[j, m] * L[j, m]
-            if not acc > 0.0:
-                ok = False
-                break
-            L[j, j] = math.sqrt(acc)
-            for i in range(j + 1, n):
-                acc = 0.5 * (G[i, j] + G[j, i]) / (s_[i] * s_[j])
-                for m in range(j):
-                    acc -= L[i, m] * L[j, m]
-                L[i, j] = acc / L[j, j]
-        if not ok:
+        # G = S L Lᵀ S with S = diag(√G_ii), G symmetrised (the doublings compute both halves)
+        if not scaled_cholesky(G, s_, L, True):
             for i in range(n):
                 out[q, i] = math.nan
             continue

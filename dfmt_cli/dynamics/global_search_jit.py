@@ -45,25 +45,14 @@ def _lower_bound_below(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: NDA
                        below: NDArray, below_tail: float) -> float:
     """A lower bound of c(τ) over (0, τ₀] (global_search.lower_bound_below): G(τ) ≼ G(τ₀) and
     ‖W₀(x̄(τ) − x₀)‖ ≤ Σ_p h^{p+1}/(p+1)! ‖W₀A^p z‖ + tail, z = Ax₀ + c."""
+    reach = _reach_below(x0, A, c, below, below_tail, np.empty(x0.size))
+    return _bound_from_reach(x0, x1, W0, reach)
+
+
+@kernel
+def _bound_from_reach(x0: NDArray, x1: NDArray, W0: NDArray, reach: float) -> float:
+    """The pair's part of `_lower_bound_below`: max(‖W₀(x₁ − x₀)‖ − reach, 0)²."""
     n = x0.size
-    z = np.empty(n)
-    zz = 0.0
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += x0[j] * A[i, j]
-        z[i] = acc + c[i]
-        zz += z[i] * z[i]
-    reach = 0.0
-    for p in range(below.shape[0]):
-        vv = 0.0
-        for i in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += below[p, i, j] * z[j]
-            vv += acc * acc
-        reach += math.sqrt(vv)
-    reach += below_tail * math.sqrt(zz)
     dd = 0.0
     for i in range(n):
         acc = 0.0
@@ -244,15 +233,7 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
         out_cost[k] = best_cost
         lower = False
         if taus[0] > floor:
-            bound = 0.0
-            if W0_ok:  # lower_bound_below: G(τ) ≼ G(τ₀) below the grid
-                dd = 0.0
-                for i in range(n):
-                    acc = 0.0
-                    for j in range(n):
-                        acc += W0[i, j] * (x1[j] - x0[j])
-                    dd += acc * acc
-                gap = max(math.sqrt(dd) - reach, 0.0)
-                bound = gap * gap
+            # lower_bound_below: G(τ) ≼ G(τ₀) below the grid
+            bound = _bound_from_reach(x0, x1, W0, reach) if W0_ok else 0.0
             lower = bound < best_cost
         out_lower[k] = lower

@@ -20,6 +20,30 @@ _STEP_TOL = 1e-5
 
 
 @kernel
+def scaled_cholesky(G: NDArray, s: NDArray, L: NDArray, symmetrise: bool) -> bool:
+    """The equilibrated Cholesky factor G = S L Lᵀ S, S = diag(√G_ii), into s and the lower
+    triangle of L (batched.equilibrated_cholesky for one matrix); False if G is not
+    numerically positive definite. `symmetrise` factors ½(G + Gᵀ) instead of G's lower
+    triangle (for a G whose two triangles were computed apart)."""
+    n = s.size
+    for i in range(n):
+        s[i] = math.sqrt(G[i, i])
+    for j in range(n):
+        acc = G[j, j] / (s[j] * s[j])
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        if not acc > 0.0:
+            return False
+        L[j, j] = math.sqrt(acc)
+        for i in range(j + 1, n):
+            acc = (0.5 * (G[i, j] + G[j, i]) if symmetrise else G[i, j]) / (s[i] * s[j])
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    return True
+
+
+@kernel
 def _evaluate(tau_a: float, delta: float, Gp: NDArray, Y: NDArray, x1: NDArray, w: NDArray,
               Q: NDArray, work: NDArray, derivatives: bool = True
               ) -> tuple[float, float, float]:
@@ -64,21 +88,8 @@ def _evaluate(tau_a: float, delta: float, Gp: NDArray, Y: NDArray, x1: NDArray, 
                 dxbar[i] += dpow * Y[p, i]
         prev = power
         power *= delta
-    # equilibrated Cholesky: G = S L Lᵀ S, S = diag(√G_ii)
-    for i in range(n):
-        s[i] = math.sqrt(G[i, i])
-    for j in range(n):
-        acc = G[j, j] / (s[j] * s[j])
-        for k in range(j):
-            acc -= L[j, k] * L[j, k]
-        if not acc > 0.0:
-            return math.nan, math.nan, math.nan
-        L[j, j] = math.sqrt(acc)
-        for i in range(j + 1, n):
-            acc = G[i, j] / (s[i] * s[j])
-            for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            L[i, j] = acc / L[j, j]
+    if not scaled_cholesky(G, s, L, False):
+        return math.nan, math.nan, math.nan
     e_hat = work[0]
     d = work[1]
     for i in range(n):  # ê = L⁻¹ S⁻¹ (x₁ − x̄): ‖ê‖² = eᵀG⁻¹e

@@ -151,3 +151,25 @@ def test_the_time_series_draws_the_control_bounds_dashed(results):
         assert "dashed: control bounds" in ax.get_title(loc="left")
     unbounded = timeseries_figure(results["maze_di"]).axes[-1]
     assert not [line for line in unbounded.get_lines() if line.get_linestyle() == "--"]
+
+
+def test_bdfmt_draws_its_backward_tree_from_each_node_to_its_successor_towards_the_goal():
+    from dfmt_cli.formats.plot import tree_curves
+
+    result = solve(load_problem("problems/corridor_di.yaml").with_planner(
+        samples=600, algorithm="bdfmt"))
+    assert result.solved
+    back, nodes = result.plan.backward, result.roadmap.nodes
+    child = np.flatnonzero(back.parent >= 0)
+    curves = tree_curves(result, backward=True)
+    assert curves.shape[0] == child.size > 0
+    # each backward edge runs from the node to its successor (the way the robot travels)
+    np.testing.assert_allclose(curves[:, 0], nodes[child], atol=1e-9)
+    np.testing.assert_allclose(curves[:, -1], nodes[back.parent[child]], atol=1e-9)
+    fig = figure(result)
+    (ax,) = fig.axes
+    assert len([c for c in ax.collections if isinstance(c, LineCollection)]) == 2  # both trees
+    assert any("backward tree" in t.get_text() for t in fig.legends[0].get_texts())
+    inside_the_figure(fig)
+    assert tree_curves(solve(load_problem("problems/maze_di.yaml").with_planner(samples=300)),
+                       backward=True).shape[0] == 0  # DFMT* has no backward tree

@@ -185,7 +185,7 @@ def near_forward(system: System, sources: NDArray, targets: NDArray, r: float, *
         return pairs
 
     progress(message, 0, len(blocks))
-    return _by_source(concat(map_blocks(counted, blocks)), sources.shape[0])
+    return _by_source(map_blocks(counted, blocks), sources.shape[0])
 
 
 def _spatial_order(tree_order: NDArray | None, points: NDArray) -> NDArray:
@@ -200,15 +200,25 @@ def _spatial_order(tree_order: NDArray | None, points: NDArray) -> NDArray:
     return Forest.build(np.ascontiguousarray(points)[None]).perm[0]
 
 
-def _by_source(pairs: PairSet, num_sources: int) -> PairSet:
-    """The pairs sorted by source, each source's targets in their (sorted) order."""
-    from .neighbours_jit import by_source
+def _by_source(parts: list[PairSet], num_sources: int) -> PairSet:
+    """The blocks' pairs as one set sorted by source, each source's targets in their (sorted)
+    order. Every source is searched in one block, so its pairs are copied once, straight to
+    their place: no concatenated copy and no sorting permutation, two fewer copies of every
+    pair (at N = 45 000 those took 2.5 s of a 7 s search, nearly all of it the first touch of
+    fresh memory)."""
+    from .neighbours_jit import count_sources, place_by_source
 
-    if pairs.src.size < 2 or bool(np.all(pairs.src[1:] >= pairs.src[:-1])):
-        return pairs
-    perm = by_source(pairs.src, num_sources)
-    return PairSet(pairs.src[perm], pairs.dst[perm], pairs.cost[perm], pairs.tau[perm],
-                   pairs.evaluated)
+    counts = np.zeros(num_sources + 1, dtype=np.int64)
+    for part in parts:
+        count_sources(part.src, counts[1:])
+    slot = np.cumsum(counts)[:-1]
+    total = int(counts.sum())
+    out = PairSet(np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64),
+                  np.empty(total), np.empty(total), sum(p.evaluated for p in parts))
+    for part in parts:
+        place_by_source(part.src, part.dst, part.cost, part.tau, slot, out.src, out.dst,
+                        out.cost, out.tau)
+    return out
 
 
 def all_pairs(system: System, sources: NDArray, targets: NDArray, r: float, *,

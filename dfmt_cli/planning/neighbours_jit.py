@@ -174,16 +174,20 @@ def fixed_tau_upper(source_images: NDArray, target_images: NDArray, taus: NDArra
 
 
 @kernel
-def by_source(src: NDArray, num_sources: int) -> NDArray:
-    """The stable permutation that sorts pairs by source (a counting sort: O(pairs)), keeping
-    each source's targets in the order they came in."""
-    start = np.zeros(num_sources + 1, dtype=np.int64)
+def count_sources(src: NDArray, counts: NDArray) -> None:
+    """counts[i] += the number of pairs of source i in src."""
     for k in range(src.size):
-        start[src[k] + 1] += 1
-    for i in range(num_sources):
-        start[i + 1] += start[i]
-    out = np.empty(src.size, dtype=np.int64)
+        counts[src[k]] += 1
+
+
+@kernel
+def place_by_source(src: NDArray, dst: NDArray, cost: NDArray, tau: NDArray, slot: NDArray,
+                    out_src: NDArray, out_dst: NDArray, out_cost: NDArray,
+                    out_tau: NDArray) -> None:
+    """Copy each pair k to out_*[slot[src[k]]] and advance that slot: pairs placed block
+    after block land grouped by source, each source's in the order they came in."""
     for k in range(src.size):
-        out[start[src[k]]] = k
-        start[src[k]] += 1
-    return out
+        i = src[k]
+        at = slot[i]
+        out_src[at], out_dst[at], out_cost[at], out_tau[at] = i, dst[k], cost[k], tau[k]
+        slot[i] = at + 1

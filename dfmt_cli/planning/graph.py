@@ -6,24 +6,13 @@ arrays are the same edges sorted by target then source, with `bwd_edge` mapping 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .neighbours import PairSet
-
-
-def _stable_node_argsort(nodes: NDArray, num_nodes: int) -> NDArray:
-    """np.argsort(nodes, kind="stable") for indices below num_nodes, as radix passes over
-    16-bit digits (numpy radix-sorts 16-bit keys: about 8× faster than sorting int64)."""
-    if num_nodes <= 1 << 16:
-        return np.argsort(nodes.astype(np.uint16), kind="stable")
-    order = np.argsort((nodes & 0xFFFF).astype(np.uint16), kind="stable")
-    high = nodes[order] >> 16
-    if num_nodes <= 1 << 32:
-        return order[np.argsort(high.astype(np.uint16), kind="stable")]
-    return order[np.argsort(high, kind="stable")]
+from .neighbours import PairSet, by_source
 
 
 @dataclass(frozen=True)
@@ -49,15 +38,32 @@ class NeighbourGraph:
 
     @classmethod
     def from_pairs(cls, num_nodes: int, pairs: PairSet) -> NeighbourGraph:
-        # one int64 key per edge; a stable sort is fast on the (mostly) presorted cached pairs
-        order = np.argsort(pairs.src * num_nodes + pairs.dst, kind="stable")
-        src, dst = pairs.src[order], pairs.dst[order]
-        indptr = np.searchsorted(src, np.arange(num_nodes + 1))
-        border = _stable_node_argsort(dst, num_nodes)  # by target, then source (src is sorted)
-        bwd_indptr = np.searchsorted(dst[border], np.arange(num_nodes + 1))
-        cost, tau = pairs.cost[order], pairs.tau[order]
-        return cls(num_nodes, indptr, src, dst, cost, tau, bwd_indptr, src[border],
-                   cost[border], border)
+        """The graph of these pairs (each edge once, in any order)."""
+        return cls.from_parts(num_nodes, [pairs])
+
+    @classmethod
+    def from_parts(cls, num_nodes: int, parts: Sequence[PairSet]) -> NeighbourGraph:
+        """The graph of the pairs of all parts (each edge once, in any order), built by counting
+        sorts (sort_jit.py) without concatenating the parts first: one pass puts the edges in
+        source order; only if some source's targets are then out of order (not the case for
+        near_forward's blocks followed by the start's and goal's pairs) are they sorted."""
+        from .sort_jit import count_nodes, targets_sorted, transpose
+
+        indptr, pairs = by_source(parts, num_nodes)
+        if not targets_sorted(indptr, pairs.dst):
+            order = np.lexsort((pairs.dst, pairs.src))  # stable, as the counting sort
+            pairs = PairSet(pairs.src[order], pairs.dst[order], pairs.cost[order],
+                            pairs.tau[order], pairs.evaluated)
+        counts = np.zeros(num_nodes + 1, dtype=np.int64)
+        count_nodes(pairs.dst, counts[1:])
+        bwd_indptr = np.cumsum(counts)
+        E = len(pairs)
+        bwd_edge, bwd_src, bwd_cost = np.empty(E, dtype=np.int64), np.empty(E, dtype=np.int64), \
+            np.empty(E)
+        transpose(pairs.src, pairs.dst, pairs.cost, bwd_indptr[:-1].copy(), bwd_edge, bwd_src,
+                  bwd_cost)
+        return cls(num_nodes, indptr, pairs.src, pairs.dst, pairs.cost, pairs.tau, bwd_indptr,
+                   bwd_src, bwd_cost, bwd_edge)
 
     @property
     def num_edges(self) -> int:

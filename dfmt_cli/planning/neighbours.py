@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -135,13 +136,24 @@ def near_forward(system: System, sources: NDArray, targets: NDArray, r: float, *
     come from compiled candidate searches over blocks of sources, each followed by the exact
     cost of its candidates (blocks run on several threads; the result does not depend on it).
     """
+    parts = near_forward_blocks(system, sources, targets, r, connection=connection, tau=tau,
+                                same_set=same_set, progress=progress)
+    return by_source(parts, np.asarray(sources).shape[0])[1]
+
+
+def near_forward_blocks(system: System, sources: NDArray, targets: NDArray, r: float, *,
+                        connection: str = "optimal", tau: float = 0.5, same_set: bool = False,
+                        progress: Progress = silent) -> list[PairSet]:
+    """The pairs of `near_forward`, as its blocks found them: each source's pairs in one block,
+    sorted by target, the blocks in a spatial order of the sources (`by_source` puts them in
+    order; a graph built from them needs no sorted copy first)."""
     from .kdtree import Forest
     from .neighbours_jit import ball_candidates, candidates
 
     sources = np.ascontiguousarray(sources, dtype=float)
     targets = np.ascontiguousarray(targets, dtype=float)
     if sources.shape[0] == 0 or targets.shape[0] == 0 or (connection == "fixed" and r <= tau):
-        return PairSet.empty()
+        return []
     if connection == "fixed":
         fmap = FixedTauMap.build(system, tau)
         centres = fmap.source(sources)
@@ -185,14 +197,14 @@ def near_forward(system: System, sources: NDArray, targets: NDArray, r: float, *
         return pairs
 
     progress(message, 0, len(blocks))
-    return _by_source(map_blocks(counted, blocks), sources.shape[0])
+    return map_blocks(counted, blocks)
 
 
 def _spatial_order(tree_order: NDArray | None, points: NDArray) -> NDArray:
     """The order in which the sources are searched: a k-d tree's order of them (given, or of
     `points`, the sources in the search's metric), so that consecutive searches visit the same
     nodes while they are in the cache (1.3× at N = 6 000, 1.6× at 50 000 on the maze). The
-    pairs found do not depend on it (`_by_source` restores the order)."""
+    pairs found do not depend on it (`by_source` restores the order)."""
     from .kdtree import Forest
 
     if tree_order is not None:
@@ -200,25 +212,26 @@ def _spatial_order(tree_order: NDArray | None, points: NDArray) -> NDArray:
     return Forest.build(np.ascontiguousarray(points)[None]).perm[0]
 
 
-def _by_source(parts: list[PairSet], num_sources: int) -> PairSet:
-    """The blocks' pairs as one set sorted by source, each source's targets in their (sorted)
-    order. Every source is searched in one block, so its pairs are copied once, straight to
-    their place: no concatenated copy and no sorting permutation, two fewer copies of every
-    pair (at N = 45 000 those took 2.5 s of a 7 s search, nearly all of it the first touch of
-    fresh memory)."""
-    from .neighbours_jit import count_sources, place_by_source
+def by_source(parts: Sequence[PairSet], num_sources: int) -> tuple[NDArray, PairSet]:
+    """The pairs of `parts` as one set grouped by source (a stable counting sort: each source's
+    pairs in the order the parts give them) and its CSR row pointer (num_sources + 1,). Sorted
+    by source then target when each part is and every source's pairs come from one part, or
+    its targets ascend from part to part (near_forward_blocks' blocks; the start's and goal's
+    pairs after them)."""
+    from .sort_jit import count_nodes, place_by_source
 
     counts = np.zeros(num_sources + 1, dtype=np.int64)
     for part in parts:
-        count_sources(part.src, counts[1:])
-    slot = np.cumsum(counts)[:-1]
-    total = int(counts.sum())
+        count_nodes(part.src, counts[1:])
+    indptr = np.cumsum(counts)
+    total = int(indptr[-1])
     out = PairSet(np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64),
                   np.empty(total), np.empty(total), sum(p.evaluated for p in parts))
+    slot = indptr[:-1].copy()
     for part in parts:
         place_by_source(part.src, part.dst, part.cost, part.tau, slot, out.src, out.dst,
                         out.cost, out.tau)
-    return out
+    return indptr, out
 
 
 def all_pairs(system: System, sources: NDArray, targets: NDArray, r: float, *,

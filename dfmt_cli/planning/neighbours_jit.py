@@ -171,23 +171,3 @@ def fixed_tau_upper(source_images: NDArray, target_images: NDArray, taus: NDArra
                     acc += u * u
                 best = min(best, acc)
             out[i, t] = best
-
-
-@kernel
-def count_sources(src: NDArray, counts: NDArray) -> None:
-    """counts[i] += the number of pairs of source i in src."""
-    for k in range(src.size):
-        counts[src[k]] += 1
-
-
-@kernel
-def place_by_source(src: NDArray, dst: NDArray, cost: NDArray, tau: NDArray, slot: NDArray,
-                    out_src: NDArray, out_dst: NDArray, out_cost: NDArray,
-                    out_tau: NDArray) -> None:
-    """Copy each pair k to out_*[slot[src[k]]] and advance that slot: pairs placed block
-    after block land grouped by source, each source's in the order they came in."""
-    for k in range(src.size):
-        i = src[k]
-        at = slot[i]
-        out_src[at], out_dst[at], out_cost[at], out_tau[at] = i, dst[k], cost[k], tau[k]
-        slot[i] = at + 1

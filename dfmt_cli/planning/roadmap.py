@@ -21,7 +21,7 @@ from ..world.problem import Problem
 from .budget import check_run, measured_degree
 from .cache import NeighbourCache, check_compatible, threshold_of
 from .graph import NeighbourGraph
-from .neighbours import PairSet, all_pairs, concat, near_forward
+from .neighbours import PairSet, all_pairs, concat, near_forward_blocks
 from .sampling import SampleSet, sample_free
 from .threshold import CostThreshold, choose_threshold
 
@@ -102,16 +102,16 @@ def build_roadmap(problem: Problem, progress: Progress = silent,
     check_fits(problem, samples.states, threshold, limit)
     t0 = time.perf_counter()
     progress(f"neighbours ({threshold.describe()})")
-    ss = near_forward(problem.system, samples.states, samples.states, threshold.value,
-                      connection=config.connection, tau=config.tau, same_set=True,
-                      progress=progress)
+    blocks = near_forward_blocks(problem.system, samples.states, samples.states,
+                                 threshold.value, connection=config.connection,
+                                 tau=config.tau, same_set=True, progress=progress)
     nodes, extra_pairs, start, goal_node = connect_extras(problem, samples.states,
                                                           threshold.value)
-    pairs = concat([ss, extra_pairs])
-    graph = NeighbourGraph.from_pairs(nodes.shape[0], pairs)
+    # the blocks go into the graph as they are: one copy of each edge, not three
+    graph = NeighbourGraph.from_parts(nodes.shape[0], [*blocks, extra_pairs])
     timing["neighbours"] = time.perf_counter() - t0
     return Roadmap(samples, nodes, start, goal_node, threshold, graph,
-                   cost_evaluations=pairs.evaluated,
+                   cost_evaluations=sum(p.evaluated for p in [*blocks, extra_pairs]),
                    calibration_evaluations=int(threshold.details.get("cost_evaluations", 0)),
                    timing=timing)
 
@@ -141,7 +141,7 @@ def roadmap_from_cache(problem: Problem, cache: NeighbourCache, progress: Progre
     r = cache.cost_threshold
     t1 = time.perf_counter()
     nodes, extra, start, goal_node = connect_extras(problem, samples.states, r)
-    graph = NeighbourGraph.from_pairs(nodes.shape[0], concat([ss, extra]))
+    graph = NeighbourGraph.from_parts(nodes.shape[0], [ss, extra])
     t2 = time.perf_counter()
     notes = [f"neighbour cache {cache.source or '(in memory)'}: {N} samples over M (sampler "
              f"{deps['sampler']}, seed {deps['seed']}), {keep.size} collision-free here, "

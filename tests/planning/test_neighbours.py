@@ -132,15 +132,6 @@ def test_backward_lists_are_the_transpose_of_the_forward_lists():
     assert any((j, i) not in {(a, b) for a, b, _ in fwd} for i, j, _ in fwd)
 
 
-@pytest.mark.parametrize("num_nodes", [300, 70_000, 5_000_000_000])
-def test_the_transpose_sort_is_a_stable_sort(num_nodes):
-    from dfmt_cli.planning.graph import _stable_node_argsort
-
-    nodes = np.random.default_rng(num_nodes % 97).integers(0, num_nodes, 20_000)
-    assert np.array_equal(_stable_node_argsort(nodes, num_nodes),
-                          np.argsort(nodes, kind="stable"))
-
-
 def test_the_time_slices_cover_zero_to_r_geometrically_towards_r():
     """time_slices(r, J, ratio): 0 = b₀ < b₁ < … < b_J = r with b_{j+1} = ratio · b_j."""
     b = time_slices(2.0, count=5, ratio=1.5)

@@ -250,7 +250,8 @@ class _Run:
 
     def cache_costs(self, N: int) -> np.ndarray:
         """c* of the cached pairs among the first N samples (the first batch's calibration)."""
-        return self.samples.new_pairs(0, N, self.cache.cost_threshold, silent).cost
+        parts = self.samples.new_pairs(0, N, self.cache.cost_threshold, silent)
+        return np.concatenate([p.cost for p in parts])
 
     def batch(self, k: int, N: int, sizes: BatchSizes) -> Batch:
         """Plan batch k on the first N samples (and its probe); returns its main entry."""

@@ -47,13 +47,21 @@ class NeighbourGraph:
         sorts (sort_jit.py) without concatenating the parts first: one pass puts the edges in
         source order; only if some source's targets are then out of order (not the case for
         near_forward's blocks followed by the start's and goal's pairs) are they sorted."""
-        from .sort_jit import count_nodes, targets_sorted, transpose
+        from .sort_jit import targets_sorted
 
         indptr, pairs = by_source(parts, num_nodes)
         if not targets_sorted(indptr, pairs.dst):
             order = np.lexsort((pairs.dst, pairs.src))  # stable, as the counting sort
             pairs = PairSet(pairs.src[order], pairs.dst[order], pairs.cost[order],
                             pairs.tau[order], pairs.evaluated)
+        return cls.from_sorted(num_nodes, indptr, pairs)
+
+    @classmethod
+    def from_sorted(cls, num_nodes: int, indptr: NDArray, pairs: PairSet) -> NeighbourGraph:
+        """The graph whose forward arrays these are (sorted by source then target; indptr the
+        row pointer), kept as they are: only the transpose is computed."""
+        from .sort_jit import count_nodes, transpose
+
         counts = np.zeros(num_nodes + 1, dtype=np.int64)
         count_nodes(pairs.dst, counts[1:])
         bwd_indptr = np.cumsum(counts)

@@ -34,14 +34,10 @@ from ..progress import Progress, silent
 from ..world.problem import Problem
 from .cache import NeighbourCache, check_compatible
 from .graph import NeighbourGraph
-from .neighbours import PairSet, all_pairs, concat, near_forward
+from .neighbours import PairSet, all_pairs, near_forward_blocks
 from .roadmap import Roadmap, _extras
 from .sampling import _MAX_DRAWS, SampleSet, candidate_stream
 from .threshold import CostThreshold
-
-# Stable labels of the start and the goal centre in the carried edges: a sample keeps its
-# index for ever, the start and the goal node are renumbered after the samples each batch.
-START, GOAL = -1, -2
 
 
 class StreamSamples:
@@ -84,17 +80,22 @@ class StreamSamples:
         return SampleSet(self.states[:N].copy(), int(self.positions[N - 1]) + 1 if N else 0,
                          self.box_volume)
 
-    def new_pairs(self, old: int, new: int, r: float, progress: Progress) -> PairSet:
+    def new_pairs(self, old: int, new: int, r: float, progress: Progress) -> list[PairSet]:
         """The Near pairs among the first `new` samples with c* < r and at least one endpoint
-        at index ≥ `old`: new → new, old → new and new → old."""
+        at index ≥ `old`, as parts: new → old, old → new, new → new (in that order, each
+        source's pairs in one part of each search, sorted by target: `GrowingRoadmap.grow`
+        relies on it)."""
         system, cfg = self.problem.system, self.problem.planner
         kw = dict(connection=cfg.connection, tau=cfg.tau, progress=progress)
         x_old, x_new = self.states[:old], self.states[old:new]
-        parts = [near_forward(system, x_new, x_new, r, same_set=True, **kw).shifted(old, old)]
-        if old:
-            parts.append(near_forward(system, x_old, x_new, r, **kw).shifted(0, old))
-            parts.append(near_forward(system, x_new, x_old, r, **kw).shifted(old, 0))
-        return concat(parts)
+        searches = [(x_new, x_old, old, 0), (x_old, x_new, 0, old)] if old else []
+        parts = []
+        for sources, targets, src_offset, dst_offset in searches:
+            parts += _shifted(near_forward_blocks(system, sources, targets, r, **kw),
+                              src_offset, dst_offset)
+        parts += _shifted(near_forward_blocks(system, x_new, x_new, r, same_set=True, **kw),
+                          old, old)
+        return parts
 
 
 class CacheSamples(StreamSamples):
@@ -118,20 +119,31 @@ class CacheSamples(StreamSamples):
         if self.limit < N:
             raise ValueError(f"the cache holds {self.limit} free samples, not {N}")
 
-    def new_pairs(self, old: int, new: int, r: float, progress: Progress) -> PairSet:
+    def new_pairs(self, old: int, new: int, r: float, progress: Progress) -> list[PairSet]:
         if r > self.cache.cost_threshold:
             raise ValueError("a cache holds the pairs below its own threshold only")
         i, j = self.i, self.j
         keep = (i >= 0) & (j >= 0) & (i < new) & (j < new) & ((i >= old) | (j >= old))
         keep &= self.cache.cost < r
-        return PairSet(i[keep], j[keep], self.cache.cost[keep], self.cache.tau[keep])
+        return [PairSet(i[keep], j[keep], self.cache.cost[keep], self.cache.tau[keep])]
+
+
+def _shifted(parts: list[PairSet], src_offset: int, dst_offset: int) -> list[PairSet]:
+    """The parts with offsets added to their nodes, in place (they are near_forward_blocks'
+    own arrays: a copy of every pair saved)."""
+    for p in parts:
+        p.src[:] += src_offset
+        p.dst[:] += dst_offset
+    return parts
 
 
 @dataclass
 class _Edges:
-    """Every carried pair in stable labels (START, GOAL, sample indices), with its verdict
-    (+1 free, −1 in collision, 0 not yet checked), kept in the last batch's edge order."""
+    """The carried pairs as the last batch's graph has them (by source, then target; samples
+    0 … N−1, then the start N and the goal node N + 1), its row pointer, and each pair's
+    verdict (+1 free, −1 in collision, 0 not yet checked): edge e of that graph is entry e."""
 
+    indptr: NDArray
     src: NDArray
     dst: NDArray
     cost: NDArray
@@ -139,16 +151,10 @@ class _Edges:
     verdict: NDArray
 
     @classmethod
-    def of(cls, pairs: PairSet) -> _Edges:
-        return cls(pairs.src, pairs.dst, pairs.cost, pairs.tau,
-                   np.zeros(pairs.src.size, dtype=np.int8))
-
-    def take(self, index: NDArray) -> _Edges:
-        return _Edges(self.src[index], self.dst[index], self.cost[index], self.tau[index],
-                      self.verdict[index])
-
-    def arrays(self) -> tuple[NDArray, ...]:
-        return self.src, self.dst, self.cost, self.tau, self.verdict
+    def empty(cls) -> _Edges:
+        e = PairSet.empty()
+        return cls(np.zeros(3, dtype=np.int64), e.src, e.dst, e.cost, e.tau,
+                   np.zeros(0, dtype=np.int8))
 
 
 class GrowingRoadmap:
@@ -160,7 +166,7 @@ class GrowingRoadmap:
         self.extra = np.array(_extras(problem))  # start, then the goal centre when free
         self.N = 0
         self.r = np.inf
-        self.edges = _Edges.of(PairSet.empty())
+        self.edges = _Edges.empty()
         self.evaluations = 0  # exact cost evaluations of all batches
 
     @property
@@ -169,7 +175,7 @@ class GrowingRoadmap:
 
     def sample_costs(self) -> NDArray:
         """c* of the carried sample → sample pairs (for the threshold's calibration)."""
-        both = (self.edges.src >= 0) & (self.edges.dst >= 0)
+        both = (self.edges.src < self.N) & (self.edges.dst < self.N)
         return self.edges.cost[both]
 
     def grow(self, N: int, r: float, progress: Progress = silent,
@@ -186,59 +192,55 @@ class GrowingRoadmap:
         cfg, system = self.problem.planner, self.problem.system
         kw = dict(connection=cfg.connection, tau=cfg.tau)
         x_new = self.samples.states[old:N]
-        parts = [found, all_pairs(system, self.extra[:1], x_new, r, **kw)
-                 .shifted(START, old)]  # start → new samples (src 0 − 1 = START)
+        start, goal = N, N + 1  # this batch's numbers of the start and the goal node
+        news = [*found, all_pairs(system, self.extra[:1], x_new, r, **kw)
+                .shifted(start, old)]  # start → new samples
         if self.has_goal_node:
-            parts.append(all_pairs(system, x_new, self.extra[1:], r, **kw)
-                         .shifted(old, GOAL))  # new samples → goal centre
-            if old == 0:
-                parts.append(all_pairs(system, self.extra[:1], self.extra[1:], r, **kw)
-                             .shifted(START, GOAL))
-        new = concat(parts)
+            news.append(all_pairs(system, x_new, self.extra[1:], r, **kw)
+                        .shifted(old, goal))  # new samples → goal node
+        if self.has_goal_node and old == 0:
+            news.append(all_pairs(system, self.extra[:1], self.extra[1:], r, **kw)
+                        .shifted(start, goal))
         check()
-        kept = self.edges.take(np.flatnonzero(self.edges.cost < r))  # c* < r_k: a filter
-        self.edges = self._merge(kept, _Edges.of(new), N)
+        self.edges = self._placed(self.edges, news, r, N)
         self.N, self.r = N, r
-        self.evaluations += new.evaluated
-        return new.evaluated
+        evaluated = sum(p.evaluated for p in news)
+        self.evaluations += evaluated
+        return evaluated
 
-    def _key(self, edges: _Edges, N: int) -> NDArray:
-        """Each edge's position in the order of the graph of the first N samples: by source,
-        then target, the start and goal node numbered after the samples."""
-        src = np.where(edges.src == START, N, edges.src)
-        dst = np.where(edges.dst == GOAL, N + 1, edges.dst)
-        return src * (N + 2) + dst
+    def _placed(self, carried: _Edges, news: list[PairSet], r: float, N: int) -> _Edges:
+        """The carried pairs with c* < r (a filter) and the new ones, in this batch's graph
+        order, by one stable counting sort by source (sort_jit.py) with the parts in an order
+        that leaves every source's targets ascending: the carried pairs into old samples
+        (and the start's), the new pairs (new → old, old → new, new → new, start → new, new →
+        goal), then the carried pairs into the goal node. Renumbering the start and goal node
+        after the new samples is part of the copy."""
+        from .sort_jit import count_sources, place_by_source
 
-    def _merge(self, kept: _Edges, new: _Edges, N: int) -> _Edges:
-        """The kept and the new edges in the graph's order, so the edge ids of the graph are
-        positions in `self.edges`. The kept edges are in that order already (renumbering the
-        start and goal node after more samples keeps them last), so only the new ones are
-        sorted, then merged in (keys are distinct: a new edge has a new endpoint)."""
-        key_new = self._key(new, N)
-        order = np.argsort(key_new, kind="stable")
-        slots = np.searchsorted(self._key(kept, N), key_new[order]) + np.arange(order.size)
-        taken = np.zeros(len(kept.src) + order.size, dtype=bool)
-        taken[slots] = True
-        rest = np.flatnonzero(~taken)
-        merged = []
-        for a, b in zip(kept.arrays(), new.arrays(), strict=True):
-            out = np.empty(taken.size, dtype=a.dtype)
-            out[rest], out[slots] = a, b[order]
-            merged.append(out)
-        return _Edges(*merged)
-
-    def _labels(self) -> tuple[NDArray, NDArray, int]:
-        """The carried edges in this batch's node numbering: samples, start, goal node."""
-        start, goal = self.N, self.N + 1
-        src = np.where(self.edges.src == START, start, self.edges.src)
-        dst = np.where(self.edges.dst == GOAL, goal, self.edges.dst)
-        return src, dst, self.N + self.extra.shape[0]
+        old = self.N
+        none = np.zeros(0, dtype=np.int8)
+        c = carried
+        parts = [(c.src, c.dst, c.cost, c.tau, c.verdict, r, old, N - old, 0),
+                 *((p.src, p.dst, p.cost, p.tau, none, np.inf, N + 2, 0, -1) for p in news),
+                 (c.src, c.dst, c.cost, c.tau, c.verdict, r, old, N - old, 1)]
+        counts = np.zeros(N + 3, dtype=np.int64)
+        for src, dst, cost, _, _, below, first, shift, mode in parts:
+            count_sources(src, dst, cost, below, first, shift, mode, counts[1:])
+        indptr = np.cumsum(counts)
+        E = int(indptr[-1])
+        out = _Edges(indptr, np.empty(E, dtype=np.int64), np.empty(E, dtype=np.int64),
+                     np.empty(E), np.empty(E), np.empty(E, dtype=np.int8))
+        slot = indptr[:-1].copy()
+        for part in parts:
+            place_by_source(*part, slot, out.src, out.dst, out.cost, out.tau, out.verdict)
+        return out
 
     def roadmap(self, threshold: CostThreshold, timing: dict[str, float]) -> Roadmap:
         """This batch's roadmap: nodes (samples, start, goal centre) and the Near graph."""
-        src, dst, num_nodes = self._labels()
         e = self.edges
-        graph = NeighbourGraph.from_pairs(num_nodes, PairSet(src, dst, e.cost, e.tau))
+        num_nodes = self.N + self.extra.shape[0]
+        pairs = PairSet(e.src, e.dst, e.cost, e.tau)
+        graph = NeighbourGraph.from_sorted(num_nodes, e.indptr[:num_nodes + 1], pairs)
         sample_set = self.samples.sample_set(self.N)
         nodes = np.concatenate([sample_set.states, self.extra])
         return Roadmap(sample_set, nodes, self.N, self.N + 1 if self.has_goal_node else None,

@@ -24,15 +24,46 @@ def count_nodes(nodes: NDArray, counts: NDArray) -> None:
 
 
 @kernel
-def place_by_source(src: NDArray, dst: NDArray, cost: NDArray, tau: NDArray, slot: NDArray,
-                    out_src: NDArray, out_dst: NDArray, out_cost: NDArray,
-                    out_tau: NDArray) -> None:
-    """Copy pair k to position slot[src[k]] of the out arrays and advance that slot: pairs
-    placed part after part end up grouped by source, each source's in the order they came."""
+def _kept(dst: int, cost: float, below: float, goal: int, goal_mode: int) -> bool:
+    """The filter of `count_sources` / `place_by_source`: c < below, and with goal_mode 0 only
+    edges not into node `goal`, with 1 only those into it (−1: every edge)."""
+    return cost < below and (goal_mode < 0 or (dst == goal) == (goal_mode == 1))
+
+
+@kernel
+def _moved(node: int, first_moved: int, shift: int) -> int:
+    return node + shift if node >= first_moved else node
+
+
+@kernel
+def count_sources(src: NDArray, dst: NDArray, cost: NDArray, below: float, first_moved: int,
+                  shift: int, goal_mode: int, counts: NDArray) -> None:
+    """counts[i] += the pairs `place_by_source` would place at source i."""
     for k in range(src.size):
-        i = src[k]
+        if _kept(dst[k], cost[k], below, first_moved + 1, goal_mode):
+            counts[_moved(src[k], first_moved, shift)] += 1
+
+
+@kernel
+def place_by_source(src: NDArray, dst: NDArray, cost: NDArray, tau: NDArray, verdict: NDArray,
+                    below: float, first_moved: int, shift: int, goal_mode: int, slot: NDArray,
+                    out_src: NDArray, out_dst: NDArray, out_cost: NDArray, out_tau: NDArray,
+                    out_verdict: NDArray) -> None:
+    """Copy pair k to position slot[i] of the out arrays, i its source, and advance that slot:
+    pairs placed part after part end up grouped by source, each source's in the order they
+    came. Only pairs with cost < below (and the `_kept` goal filter; the goal node is
+    first_moved + 1) are placed, with nodes ≥ first_moved renumbered + shift (the start and
+    goal node after more samples). verdict (or, if empty, 0) goes to out_verdict unless that
+    is empty."""
+    for k in range(src.size):
+        if not _kept(dst[k], cost[k], below, first_moved + 1, goal_mode):
+            continue
+        i = _moved(src[k], first_moved, shift)
         at = slot[i]
-        out_src[at], out_dst[at], out_cost[at], out_tau[at] = i, dst[k], cost[k], tau[k]
+        out_src[at], out_dst[at] = i, _moved(dst[k], first_moved, shift)
+        out_cost[at], out_tau[at] = cost[k], tau[k]
+        if out_verdict.size:
+            out_verdict[at] = verdict[k] if verdict.size else 0
         slot[i] = at + 1
 
 

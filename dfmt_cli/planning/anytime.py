@@ -30,7 +30,7 @@ from .batches import AnytimeRun, Batch, BatchSizes
 from .budget import check_resolution, check_run
 from .cache import NeighbourCache
 from .collision import CollisionChecker
-from .deadline import Deadline, DeadlineError
+from .deadline import Deadline, DeadlineError, settle
 from .graph import NeighbourGraph
 from .incremental import CacheSamples, GrowingRoadmap, StreamSamples
 from .neighbours import PairSet
@@ -94,6 +94,7 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
     limit = default_max_memory() if max_memory is None else max_memory
     run = _Run(problem, cache, progress)
     run.no_probe = None if last_probe or not batches else len(batches) - 1
+    settle()
     warm = warm_up(problem)
     run.start(time.perf_counter())
     sizes = BatchSizes(run.samples.limit, batches)
@@ -108,7 +109,7 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
             stopped = f"the next batch (N = {N:,}) would not fit the memory limit"
             break
         try:
-            main = run.batch(k, N, sizes)
+            main = run.deadline.within(run.batch, k, N, sizes)
         except DeadlineError:
             run.abandoned(k, N)
             break
@@ -148,7 +149,8 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
         "tree_size": int(plan.tree_size),
         "batches": sum(1 for h in run.history if h.role == "batch" and h.status != "abandoned"),
     }
-    return SolveResult(problem, roadmap, plan, best.trajectory, best.verification, run.timing,
+    # copies: an abandoned batch may still be winding down on its thread
+    return SolveResult(problem, roadmap, plan, best.trajectory, best.verification, dict(run.timing),
                        counts, tuple(run.notes), closest=None if plan.solved
                        else closest_reached(problem, roadmap, plan), anytime=record)
 
@@ -328,6 +330,12 @@ class _Run:
             verification = verify(problem, trajectory,
                                   problem.collision_resolution / VERIFY_FACTOR)
         self._phase("verification", t)
+        with self.deadline.lock:  # published whole, or (the deadline closed) not at all
+            return self._publish(k, role, roadmap, plan, trajectory, verification, evaluated,
+                                 checker.stats.edges_checked - checked)
+
+    def _publish(self, k: int, role: str, roadmap: Roadmap, plan: Any, trajectory: Any,
+                 verification: Any, evaluated: int, checked: int) -> Batch:
         now = time.perf_counter()
         self.deadline.check(now)  # the same reading: a plan kept was found within the budget
         begun = self.history[-1].found_at if self.history else 0.0
@@ -335,7 +343,7 @@ class _Run:
                       roadmap.threshold.details.get("k0"), role, plan.status,
                       plan.cost if plan.solved else None, now - self.t0,
                       now - self.t0 - (begun or 0.0), roadmap.graph.num_edges, evaluated,
-                      checker.stats.edges_checked - checked)
+                      checked)
         self.history.append(entry)
         best = self.best
         if (plan.solved and plan.cost < best.cost) or (

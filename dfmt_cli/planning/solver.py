@@ -24,6 +24,7 @@ from .batches import AnytimeRun, Batch
 from .budget import check_resolution
 from .cache import NeighbourCache
 from .collision import CollisionChecker
+from .deadline import settle
 from .planners import PLANNERS, Plan, variant_label
 from .roadmap import Roadmap, build_roadmap, roadmap_from_cache
 
@@ -251,6 +252,7 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
     """
     config = problem.planner
     check_resolution(problem)
+    settle()  # a batch an earlier time limit abandoned ends before this solve starts
     if config.time_limit is not None and roadmap is None:
         from .anytime import anytime_solve
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +20,7 @@ from dfmt_cli.planning import anytime, neighbours
 from dfmt_cli.planning.anytime import anytime_solve, replay
 from dfmt_cli.planning.cache import build_cache
 from dfmt_cli.planning.collision import CollisionChecker
-from dfmt_cli.planning.deadline import Deadline, DeadlineError
+from dfmt_cli.planning.deadline import Deadline, DeadlineError, settle
 from dfmt_cli.planning.incremental import CacheSamples, GrowingRoadmap, StreamSamples
 from dfmt_cli.planning.roadmap import build_roadmap
 from dfmt_cli.planning.sampling import sample_free
@@ -214,6 +216,33 @@ def test_a_batch_the_deadline_cuts_is_abandoned_and_the_best_earlier_path_return
         else:
             assert "passed before the first batch finished" in cut.plan.reason or \
                 "no batch found a path" in cut.plan.reason
+
+
+def test_a_batch_that_reads_no_clock_is_abandoned_at_the_deadline_not_waited_for(
+        monkeypatch):
+    """The second batch's graph takes a minute without a clock reading: the solve returns at
+    its 2 s deadline with the first batch's path, and the stuck batch publishes nothing."""
+    problem = load_problem(MAZE).with_planner(time_limit=2.0)
+    release, calls = threading.Event(), [0]
+    original = GrowingRoadmap.roadmap
+
+    def stuck(self, threshold, timing):
+        calls[0] += 1
+        if calls[0] == 2:
+            release.wait(60.0)
+        return original(self, threshold, timing)
+
+    monkeypatch.setattr(GrowingRoadmap, "roadmap", stuck)
+    t0 = time.perf_counter()
+    result = anytime_solve(problem)
+    returned = time.perf_counter() - t0 - result.anytime.warm_up
+    release.set()
+    settle()  # the abandoned batch ends at its next clock reading
+    assert returned < 2.0 + 10.0  # far from the minute the batch would have taken
+    assert [(b.index, b.status) for b in result.history][-1] == (1, "abandoned")
+    assert result.solved and result.history[0].status == "solved"
+    assert result.plan.cost == result.history[0].cost
+    check_plan(json.loads(json.dumps(result_document(result))), MAZE)
 
 
 def test_a_deadline_stops_the_near_search_at_the_next_block(monkeypatch):

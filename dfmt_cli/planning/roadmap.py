@@ -107,11 +107,11 @@ def build_roadmap(problem: Problem, progress: Progress = silent,
                                  tau=config.tau, same_set=True, progress=progress)
     nodes, extra_pairs, start, goal_node = connect_extras(problem, samples.states,
                                                           threshold.value)
-    # the blocks go into the graph as they are: one copy of each edge, not three
-    graph = NeighbourGraph.from_parts(nodes.shape[0], [*blocks, extra_pairs])
+    parts = [*blocks, extra_pairs]  # into the graph as they are: one copy of each edge
+    graph = NeighbourGraph.from_parts(nodes.shape[0], parts)
     timing["neighbours"] = time.perf_counter() - t0
     return Roadmap(samples, nodes, start, goal_node, threshold, graph,
-                   cost_evaluations=sum(p.evaluated for p in [*blocks, extra_pairs]),
+                   cost_evaluations=sum(p.evaluated for p in parts),
                    calibration_evaluations=int(threshold.details.get("cost_evaluations", 0)),
                    timing=timing)
 

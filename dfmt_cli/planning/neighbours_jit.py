@@ -171,19 +171,3 @@ def fixed_tau_upper(source_images: NDArray, target_images: NDArray, taus: NDArra
                     acc += u * u
                 best = min(best, acc)
             out[i, t] = best
-
-
-@kernel
-def by_source(src: NDArray, num_sources: int) -> NDArray:
-    """The stable permutation that sorts pairs by source (a counting sort: O(pairs)), keeping
-    each source's targets in the order they came in."""
-    start = np.zeros(num_sources + 1, dtype=np.int64)
-    for k in range(src.size):
-        start[src[k] + 1] += 1
-    for i in range(num_sources):
-        start[i + 1] += start[i]
-    out = np.empty(src.size, dtype=np.int64)
-    for k in range(src.size):
-        out[start[src[k]]] = k
-        start[src[k]] += 1
-    return out

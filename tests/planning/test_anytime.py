@@ -91,6 +91,17 @@ def test_the_threshold_may_only_shrink_and_the_samples_only_grow():
         growing.grow(100, 1.5)
 
 
+def test_the_carried_sample_costs_are_those_of_the_sample_to_sample_near_pairs():
+    """What the next batch's threshold is calibrated on: no pair of the start or goal node."""
+    problem = load_problem(MAZE)
+    growing = GrowingRoadmap(problem, StreamSamples(problem))
+    growing.grow(300, 2.4)
+    growing.grow(700, 2.0)
+    states = growing.samples.states[:700]
+    fresh = neighbours.near_forward(problem.system, states, states, 2.0, same_set=True)
+    assert np.array_equal(np.sort(growing.sample_costs()), np.sort(fresh.cost))
+
+
 def test_carried_verdicts_are_the_checkers_own_and_are_not_checked_again():
     problem = load_problem(MAZE)
     growing = GrowingRoadmap(problem, StreamSamples(problem))
@@ -238,11 +249,39 @@ def test_a_batch_that_reads_no_clock_is_abandoned_at_the_deadline_not_waited_for
     returned = time.perf_counter() - t0 - result.anytime.warm_up
     release.set()
     settle()  # the abandoned batch ends at its next clock reading
+    assert not any(t.name == "dfmt-batch" and t.is_alive() for t in threading.enumerate())
     assert returned < 2.0 + 10.0  # far from the minute the batch would have taken
     assert [(b.index, b.status) for b in result.history][-1] == (1, "abandoned")
     assert result.solved and result.history[0].status == "solved"
     assert result.plan.cost == result.history[0].cost
     check_plan(json.loads(json.dumps(result_document(result))), MAZE)
+
+
+def test_within_returns_raises_or_closes_the_deadline_on_an_overrun():
+    deadline = Deadline.after(30.0)
+    assert deadline.within(lambda a, b: a + b, 2, 3) == 5
+    with pytest.raises(ZeroDivisionError):  # the work's own error, in the caller
+        deadline.within(lambda: 1 / 0)
+    late, release, after = Deadline.after(0.2), threading.Event(), []
+
+    def overrun():
+        release.wait(30.0)
+        try:
+            late.check()  # the work's next clock reading, after the caller has returned
+        except DeadlineError:
+            after.append("stopped")
+            raise
+        after.append("published")
+
+    with pytest.raises(DeadlineError):
+        late.within(overrun)
+    release.set()
+    settle()
+    assert after == ["stopped"]
+    # closed: even a reading the work took before the deadline publishes nothing now
+    with pytest.raises(DeadlineError):
+        late.check(late.at - 1.0)
+    Deadline.after(30.0).check(late.at - 1.0)  # (an open deadline accepts that reading)
 
 
 def test_a_deadline_stops_the_near_search_at_the_next_block(monkeypatch):

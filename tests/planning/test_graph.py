@@ -78,3 +78,12 @@ def test_an_empty_graph_has_nodes_and_no_edges():
     graph = NeighbourGraph.from_parts(4, [])
     assert graph.num_edges == 0 and np.array_equal(graph.indptr, np.zeros(5))
     assert np.array_equal(graph.bwd_indptr, np.zeros(5))
+
+
+def test_the_sortedness_check_sees_a_target_out_of_order_in_any_row():
+    from dfmt_cli.planning.sort_jit import targets_sorted
+
+    indptr = np.array([0, 3, 3, 6])
+    assert targets_sorted(indptr, np.array([1, 4, 9, 0, 2, 5]))  # rows restart: still sorted
+    assert not targets_sorted(indptr, np.array([1, 4, 9, 0, 5, 2]))
+    assert not targets_sorted(indptr, np.array([1, 4, 4, 0, 2, 5]))  # an edge twice

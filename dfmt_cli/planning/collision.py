@@ -190,6 +190,22 @@ class CollisionChecker:
         self.stats.control_rejected += int(P - np.count_nonzero(within))
         return within
 
+    def control_range(self, lam0: NDArray, tau: NDArray) -> tuple[NDArray, NDArray, bool]:
+        """control_range.control_range compiled for a general A (its numpy form is the test
+        oracle): the range of each edge's control over [0, τ], (P, m) each, and whether exact."""
+        s = self.system
+        if control_range.control_polynomial(s) is not None:
+            return control_range.control_range(s, lam0, tau)
+        from .collision_jit import sampled_ranges
+
+        tau = np.ascontiguousarray(np.atleast_1d(tau), dtype=float)
+        steps = control_range.initial_steps(s.A_norm, tau) * 4 ** control_range.REFINEMENTS
+        lo, hi = np.empty((tau.size, s.m)), np.empty((tau.size, s.m))
+        sampled_ranges(np.ascontiguousarray(np.atleast_2d(lam0), dtype=float), tau, steps,
+                       np.ascontiguousarray(control_range.control_gain(s)),
+                       np.ascontiguousarray(-s.A.T), lo, hi)
+        return lo, hi, False
+
     def control_verdicts_numpy(self, lam0: NDArray, tau: NDArray) -> NDArray:
         """The control-bound verdict of each edge, in numpy (the compiled kernel's oracle)."""
         if self.controls is None:

@@ -331,3 +331,35 @@ def control_ranges(LAM0: NDArray, TAU: NDArray, poly: NDArray, nilpotent: bool, 
             if broken or steps * 4 > max_steps:
                 break
             steps *= 4
+
+
+@kernel
+def sampled_ranges(LAM0: NDArray, TAU: NDArray, STEPS: NDArray, K: NDArray, neg_AT: NDArray,
+                   out_lo: NDArray, out_hi: NDArray) -> None:
+    """The sampled min and max of each edge's u(t) = K e^{−Aᵀt} λ(0) at STEPS[e] equal steps
+    of [0, τ] (the attained values of control_range.sampled_enclosure, one edge at a time)."""
+    P, n = LAM0.shape
+    m = K.shape[0]
+    lam = np.empty(n)
+    nxt = np.empty(n)
+    for e in range(P):
+        E = _expm(neg_AT * (TAU[e] / STEPS[e]))
+        for i in range(n):
+            lam[i] = LAM0[e, i]
+        for step in range(STEPS[e] + 1):
+            if step:
+                for i in range(n):
+                    acc = 0.0
+                    for ell in range(n):
+                        acc += E[i, ell] * lam[ell]
+                    nxt[i] = acc
+                for i in range(n):
+                    lam[i] = nxt[i]
+            for j in range(m):
+                acc = 0.0
+                for i in range(n):
+                    acc += K[j, i] * lam[i]
+                if step == 0 or acc < out_lo[e, j]:
+                    out_lo[e, j] = acc
+                if step == 0 or acc > out_hi[e, j]:
+                    out_hi[e, j] = acc

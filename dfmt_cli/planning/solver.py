@@ -13,7 +13,6 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ..dynamics import control_range
 from ..dynamics.steering import Connections, steer
 from ..dynamics.trajectory import Trajectory, initial_costates_compiled
 from ..errors import DfmtError
@@ -167,7 +166,7 @@ def verify(problem: Problem, trajectory: Trajectory, resolution: float) -> Verif
     exact = True
     if len(conns):
         lam0 = initial_costates_compiled(problem.system, conns)  # as the planner's check
-        lo, hi, exact = control_range.control_range(problem.system, lam0, conns.tau)
+        lo, hi, exact = checker.control_range(lam0, conns.tau)
         lo, hi = lo.min(axis=0), hi.max(axis=0)
         if problem.control_bounds is not None:
             bounded = CollisionChecker(problem.system, problem.bounds, problem.workspace,
@@ -321,7 +320,7 @@ def start_blocked(problem: Problem, roadmap: Roadmap) -> str | None:
     checker = CollisionChecker(s, problem.bounds, problem.workspace, 1.0, controls=cb)
     if checker.control_verdicts(lam0, conns.tau).any():
         return None
-    lo, hi, _ = control_range.control_range(s, lam0, conns.tau)
+    lo, hi, _ = checker.control_range(lam0, conns.tau)
     excess = np.maximum(cb.lower - lo, hi - cb.upper) / (cb.upper - cb.lower)
     k = int(np.argmin(excess.max(axis=1)))
     j = int(np.argmax(excess[k]))

@@ -166,6 +166,16 @@ def test_the_compiled_kernel_equals_its_numpy_form(case):
     assert np.abs(k_lo - lo).max() <= 1e-12 * scale and np.abs(k_hi - hi).max() <= 1e-12 * scale
 
 
+def test_the_compiled_range_the_verification_reports_equals_its_numpy_form(case):
+    name, system, conns, lam0, _, (lo, hi, exact), _ = case
+    checker = CollisionChecker(system, StateBounds([-1e6] * system.n, [1e6] * system.n),
+                               Workspace([0]), 1.0)
+    k_lo, k_hi, k_exact = checker.control_range(lam0, conns.tau)
+    scale = 1.0 + np.abs(np.concatenate([lo, hi])).max()
+    assert k_exact == exact, name
+    assert np.abs(k_lo - lo).max() <= 1e-12 * scale and np.abs(k_hi - hi).max() <= 1e-12 * scale
+
+
 def test_extremes_between_the_ends_are_caught_and_the_double_integrator_has_none(case):
     """Edges whose control peaks strictly inside (0, τ): none for the double integrator (u is
     affine in t), some for the others. With a bound between the ends' value and that peak the

@@ -79,11 +79,12 @@ class _Best:
 
 
 def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
-                  batches: Sequence[int] | None = None, last_probe: bool = True,
+                  batches: Sequence[int] | None = None, probes: Sequence[bool] | None = None,
                   progress: Progress = silent, max_memory: int | None = None) -> Any:
     """Plan within `problem.planner.time_limit` seconds (module docstring); returns a
-    SolveResult with `anytime` set. `batches` replays given batch sizes (no sizing by time);
-    `last_probe=False` then leaves out the last batch's probe (one the deadline cut: `replay`).
+    SolveResult with `anytime` set. `batches` replays given batch sizes (no sizing by time), and
+    `probes` says which of them may plan the rule's probe (all when None; `replay` leaves out
+    those the history lacks: the last batch's, and one the deadline cut).
     The budget counts from the end of `warm_up`."""
     from .solver import SolveResult, closest_reached
 
@@ -93,11 +94,10 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
         raise ValueError(f"batches must be increasing sample counts of at least 2: {batches}")
     limit = default_max_memory() if max_memory is None else max_memory
     run = _Run(problem, cache, progress)
-    run.no_probe = None if last_probe or not batches else len(batches) - 1
     settle()
     warm = warm_up(problem)
     run.start(time.perf_counter())
-    sizes = BatchSizes(run.samples.limit, batches)
+    sizes = BatchSizes(run.samples.limit, batches, probes)
     N, k = sizes.first(), 0
     stopped = "the deadline passed"
     while True:
@@ -158,18 +158,18 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
 def replay(problem: Problem, history: Sequence[Batch | dict[str, Any]], *,
            cache: NeighbourCache | None = None, progress: Progress = silent) -> Any:
     """The time-limited solve whose `history` this is (`result.history`, or the `history`
-    records of its trajectory.json), again without the clock: the batches it completed, and
-    the last one's probe only if that finished, so the same plans and the same returned path,
-    bit for bit (a run depends on the clock only through them)."""
+    records of its trajectory.json), again without the clock: the batches it completed and
+    the probes that finished, so the same plans and the same returned path, bit for bit
+    (a run depends on the clock only through them)."""
     entries = [b.record() if isinstance(b, Batch) else b for b in history]
     done = [e for e in entries if e["status"] != "abandoned"]
     sizes = [e["N"] for e in done if e["role"] == "batch"]
     if not sizes:
         raise ValueError("no batch of this history finished: there is nothing to replay")
-    cut = entries[-1]["role"] == "probe" and entries[-1]["status"] == "abandoned"
+    probed = {e["batch"] for e in done if e["role"] == "probe"}
     unlimited = replace(problem.planner, time_limit=TIME_LIMIT_RANGE[1])  # no deadline
     return anytime_solve(replace(problem, planner=unlimited), cache=cache, batches=sizes,
-                         last_probe=not cut, progress=progress)
+                         probes=[k in probed for k in range(len(sizes))], progress=progress)
 
 
 def _empty(problem: Problem, growing: GrowingRoadmap) -> tuple[Roadmap, Any]:
@@ -202,7 +202,6 @@ class _Run:
                                         problem.collision_resolution,
                                         controls=problem.control_bounds)
         self.history: list[Batch] = []
-        self.no_probe: int | None = None  # a batch whose probe is left out (a replay's last)
         self.seen: list[Observation] = []
         self.best = _Best()
         self.timing: dict[str, float] = {}
@@ -273,20 +272,23 @@ class _Run:
         roadmap = self.growing.roadmap(th, {})
         self.deadline.check()
         main = self.plan(k, "batch", roadmap, evaluated, t)
+        t_probe = time.perf_counter()
         probe = None
         k0 = th.details.get("k0")
         # the rule compares the probe with the gain since the last solved batch: none yet,
-        # nothing to compare (and the choice does not depend on the clock: replays agree)
+        # nothing to compare; a batch sized as the last has none (its history says so: replays
+        # agree)
         earlier = any(math.isfinite(o.cost) for o in self.seen)
         if self.rule.probes and main.status == "solved" and k0 and earlier and \
-                N >= PROBE_SAMPLES and k != self.no_probe:
+                N >= PROBE_SAMPLES and sizes.probing:
             r_half = degree_threshold(self.growing.sample_costs(), N, N, k0 / 2)
             if r_half is not None and r_half < th.value:
                 keep = np.flatnonzero(self.growing.edges.cost < r_half)
                 half = CostThreshold(r_half, th.mode, {**th.details, "k0": k0 / 2})
                 probe = self.plan(k, "probe", _restricted(roadmap, half, keep), 0,
                                   time.perf_counter(), full=roadmap, keep=keep)
-        sizes.learn(old, N, main.edges / N, time.perf_counter() - t_work)
+        sizes.learn(old, N, main.edges / N, t_probe - t_work,
+                    None if probe is None else time.perf_counter() - t_probe)
         self.seen.append(Observation(N, k0 if k0 else math.nan, self.best.cost,
                                      _finite(main.cost),
                                      _finite(probe.cost if probe is not None else None)))
@@ -323,7 +325,7 @@ class _Run:
         self.timing["collision_checks"] = self.timing.get("collision_checks", 0.0) + collision
         t = self._phase("search", t + collision)
         trajectory = verification = None
-        if plan.solved:
+        if plan.solved and plan.cost < self.best.cost:  # the others are never returned
             recheck_segments(problem, roadmap, plan)
             trajectory = Trajectory(problem.system, roadmap.nodes[plan.path], plan.edge_tau,
                                     plan.edge_cost)
@@ -355,11 +357,14 @@ class _Run:
 
 
 def _restricted(full: Roadmap, th: CostThreshold, keep: np.ndarray) -> Roadmap:
-    """`full` with only the edges `keep` (those below a smaller r), in their order, so edge e
-    of it is edge keep[e] of `full`."""
+    """`full` with only the edges `keep` (increasing edge ids: those below a smaller r), in
+    their order, so edge e of it is edge keep[e] of `full`. A subsequence of sorted forward
+    arrays is sorted, so only the transpose is computed (at N ≈ 16 000 the copies of a sort
+    took more than the probe's search)."""
     g = full.graph
-    sub = NeighbourGraph.from_pairs(g.num_nodes, PairSet(g.src[keep], g.indices[keep],
-                                                         g.cost[keep], g.tau[keep]))
+    indptr = np.searchsorted(keep, g.indptr)  # kept edges before each source's first
+    sub = NeighbourGraph.from_sorted(g.num_nodes, indptr, PairSet(
+        g.src[keep], g.indices[keep], g.cost[keep], g.tau[keep]))
     return replace(full, graph=sub, threshold=th)
 
 

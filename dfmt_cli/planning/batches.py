@@ -87,11 +87,18 @@ class BatchSizes:
     edges searched), fitted by least squares to the batches so far: small batches are mostly
     fixed cost (forests, calls), so a rate taken from the last batch alone would be far too
     pessimistic for the next. After the first batch only, half of its time is taken as fixed.
-    The prediction is `SAFETY` times the fit: a batch cut by the deadline is wasted whole."""
+    The prediction is `SAFETY` times the fit: a batch cut by the deadline is wasted whole.
+
+    A batch sized to fit the time left is predicted to be the last, so it plans without the
+    rule's probe (`probing`), which could only inform a batch that will not follow; a batch
+    of full growth is predicted with its probe, at the share of the last probe's seconds."""
 
     limit: int | None
     replay: Sequence[int] | None
+    replay_probes: Sequence[bool] | None = None  # whether each replayed batch may probe
     fits: list[tuple[float, float]] = field(default_factory=list)  # (work W, seconds)
+    probe_share: float = 0.0  # the last probe's seconds per second of its batch
+    probing: bool = True  # whether the batch just sized may probe
 
     def first(self) -> int:
         N = self.replay[0] if self.replay else FIRST_BATCH
@@ -102,8 +109,12 @@ class BatchSizes:
         """New pairs (those with a new sample: N·d − old²·d/N) and edges searched (N·d)."""
         return degree * (N - old * old / N) + degree * N
 
-    def learn(self, old: int, N: int, degree: float, seconds: float) -> None:
+    def learn(self, old: int, N: int, degree: float, seconds: float,
+              probe_seconds: float | None = None) -> None:
+        """A batch's seconds without its probe, and its probe's seconds if it had one."""
         self.fits.append((self.work(old, N, degree), seconds))
+        if probe_seconds is not None:
+            self.probe_share = probe_seconds / max(seconds, 1e-9)
 
     def model(self) -> tuple[float, float]:
         """(c, a) of seconds = c + a·W."""
@@ -119,16 +130,20 @@ class BatchSizes:
         """The next N, or None to stop; `degree` is the next batch's mean Near⁺ count at N
         samples (it grows like k₀ log N)."""
         if self.replay is not None:
+            self.probing = self.replay_probes is None or (
+                k < len(self.replay_probes) and self.replay_probes[k])
             return self.replay[k] if k < len(self.replay) else None
         if self.limit is not None and self.limit <= N:
             return None
         top = int(GROWTH * N) if self.limit is None else min(int(GROWTH * N), self.limit)
         c, a = self.model()
 
-        def seconds(M: int) -> float:
-            return SAFETY * (c + a * self.work(N, M, degree * math.log(M) / math.log(N)))
+        def seconds(M: int, probe: bool = False) -> float:
+            main = c + a * self.work(N, M, degree * math.log(M) / math.log(N))
+            return SAFETY * main * (1.0 + (self.probe_share if probe else 0.0))
 
-        if seconds(top) <= remaining:
+        self.probing = seconds(top, probe=True) <= remaining
+        if self.probing or seconds(top) <= remaining:
             return top
         lo, hi = N, top  # the largest M that fits, by bisection
         while hi - lo > 1:

@@ -126,7 +126,8 @@ class SelfTuning(Rule):
     least `PROBE_SAMPLES` samples, after an earlier solved one, also plans on its own samples
     at half the neighbour count; when halving the neighbours lost less than a doubling of N
     has been gaining, neighbours are traded for samples (k ÷ √2), otherwise the other way
-    (k × √2), within [k_min, k_max]. Until a first path is found the threshold is held."""
+    (k × √2), within [k_min, k_max]. A solved batch no cheaper than an earlier one sets k to
+    k_max without a probe. Until a first path is found the threshold is held."""
 
     mode = "tuned"
     probes = True
@@ -156,6 +157,11 @@ class SelfTuning(Rule):
         if len(solved) >= 2:
             a = solved[-2]
             self.gains.append((a.cost - last.cost) / math.log2(last.N / a.N))
+            if last.cost >= min(o.cost for o in solved[:-1]):
+                # more samples gained nothing at this k: neighbours are missing, not samples
+                # (di3_gravity's 2-segment paths need r ≈ 3.7; a doubling of k was too slow)
+                self.k = self.k_max
+                return
         if not (self.gains and math.isfinite(last.probe_cost)):
             return  # nothing to compare: k stays
         gain_samples = float(np.mean(self.gains[-2:]))  # per doubling of N

@@ -330,6 +330,35 @@ def test_a_replay_leaves_out_the_probe_the_deadline_cut(monkeypatch):
     assert again.plan.cost == min(b.cost for b in full.history[:-1] if b.cost is not None)
 
 
+def test_a_replay_leaves_out_the_probes_the_history_lacks(monkeypatch):
+    problem = load_problem(MAZE).with_planner(time_limit=600.0)  # self-tuning: probes
+    sizes = (250, 1000, 2500, 4000)
+    result = anytime_solve(problem, batches=sizes, probes=[True, True, True, False])
+    roles = [(b.index, b.role) for b in result.history]
+    assert (2, "probe") in roles and (3, "batch") in roles and (3, "probe") not in roles
+    again = replay(problem, result.history)
+    assert [(b.index, b.role, b.N, b.r, b.cost) for b in again.history] == [
+        (b.index, b.role, b.N, b.r, b.cost) for b in result.history]
+    assert np.array_equal(again.trajectory.waypoints, result.trajectory.waypoints)
+
+
+def test_the_probes_graph_is_the_graph_of_the_kept_edges_in_their_order():
+    from dfmt_cli.planning.graph import NeighbourGraph
+    from dfmt_cli.planning.neighbours import PairSet
+
+    full = build_roadmap(one_shot(load_problem(MAZE), 600, 2.0))
+    g = full.graph
+    for keep in (np.flatnonzero(g.cost < np.median(g.cost)), np.arange(0),
+                 np.arange(g.num_edges), np.flatnonzero(g.src == g.src[-1])):
+        sub = anytime._restricted(full, full.threshold, keep).graph
+        want = NeighbourGraph.from_pairs(g.num_nodes, PairSet(
+            g.src[keep], g.indices[keep], g.cost[keep], g.tau[keep]))
+        for name in ("indptr", "src", "indices", "cost", "tau", "bwd_indptr", "bwd_indices",
+                     "bwd_cost", "bwd_edge"):
+            assert np.array_equal(getattr(sub, name), getattr(want, name)), name
+        assert np.array_equal(sub.indices, g.indices[keep])  # edge e is the full edge keep[e]
+
+
 def test_a_budget_too_short_for_any_batch_fails_with_the_reason():
     result = solve(load_problem(MAZE).with_planner(time_limit=0.001))
     assert not result.solved and result.trajectory is None
@@ -392,3 +421,23 @@ def test_batch_sizes_grow_fourfold_then_fit_the_time_left_then_make_a_last_try()
     assert capped.next(1, 1000, 25.0, remaining=0.01) == 1100  # a cache ends the growth
     assert capped.next(1, 1100, 25.0, remaining=5.0) is None
     assert BatchSizes(limit=None, replay=[250, 700]).next(1, 250, 20.0, 0.0) == 700
+
+
+def test_a_batch_sized_as_the_last_plans_without_the_probe():
+    from dfmt_cli.planning.batches import SAFETY, BatchSizes
+
+    sizes = BatchSizes(limit=None, replay=None)
+    sizes.learn(0, 250, 20.0, 0.1)
+    sizes.learn(250, 1000, 25.0, 0.3, probe_seconds=0.15)  # the probe: half a batch more
+    assert sizes.next(2, 1000, 25.0, remaining=100.0) == 4000 and sizes.probing
+    with_probe = sizes.next(2, 1000, 25.0, remaining=0.6)
+    assert with_probe < 4000 and not sizes.probing
+    plain = BatchSizes(limit=None, replay=None, fits=list(sizes.fits))  # no probe seen
+    assert plain.next(2, 1000, 25.0, remaining=0.6) == with_probe  # sized without one
+    # the full 4× fits only without its probe: it is the last, so it plans none
+    c, a = sizes.model()
+    main = SAFETY * (c + a * BatchSizes.work(1000, 4000, 25.0 * math.log(4000) / math.log(1000)))
+    assert sizes.next(2, 1000, 25.0, remaining=1.2 * main) == 4000 and not sizes.probing
+    replayed = BatchSizes(limit=None, replay=[250, 1000, 4000], replay_probes=[True, True, False])
+    assert replayed.next(1, 250, 20.0, 0.0) == 1000 and replayed.probing
+    assert replayed.next(2, 1000, 20.0, 0.0) == 4000 and not replayed.probing

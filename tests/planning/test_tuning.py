@@ -73,6 +73,24 @@ def test_the_self_tuning_rule_trades_neighbours_for_samples_by_what_it_saw():
     assert rule.k == pytest.approx(rule.k_max) == pytest.approx(4 * base)
 
 
+def test_a_batch_no_cheaper_than_an_earlier_one_sets_k_to_its_maximum_without_a_probe():
+    problem = load_problem(MAZE)
+    base = default_k0(problem.system)
+    rule = SelfTuning(problem)
+    seen = [obs(250, 7.6, math.inf), obs(1000, 7.9, math.inf, best=7.6)]  # more samples lost
+    rule.advance(seen)
+    assert rule.k == pytest.approx(rule.k_max) == pytest.approx(4 * base)
+    seen.append(obs(4000, 7.5, 7.52))  # a gain, and halving cost little: fewer neighbours
+    rule.advance(seen)
+    assert rule.k == pytest.approx(rule.k_max / math.sqrt(2))
+    seen.append(obs(16000, 7.5, 7.45, best=7.5))  # equal to the best: nothing gained
+    rule.advance(seen)
+    assert rule.k == pytest.approx(rule.k_max)
+    rule = SelfTuning(problem)
+    rule.advance([obs(250, 7.6, math.inf), obs(1000, 7.5, math.inf)])  # a gain, no probe
+    assert rule.k == base
+
+
 def test_beyond_a_million_samples_the_neighbour_count_grows_like_log_squared():
     assert ao_factor(1000) == ao_factor(AO_SAMPLES) == 1.0
     Ns = np.array([1e7, 1e9, 1e12, 1e15])

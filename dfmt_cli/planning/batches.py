@@ -86,8 +86,12 @@ class BatchSizes:
     A batch's seconds are modelled as c + a·W, W its work in pairs (new pairs evaluated and
     edges searched), fitted by least squares to the batches so far: small batches are mostly
     fixed cost (forests, calls), so a rate taken from the last batch alone would be far too
-    pessimistic for the next. After the first batch only, half of its time is taken as fixed.
-    The prediction is `SAFETY` times the fit: a batch cut by the deadline is wasted whole.
+    pessimistic for the next. After the first batch only, its time is taken as all rate, no
+    fixed part: pessimistic where small batches are mostly fixed cost (the maze's second batch
+    took 2.3× its first for 4.9× the work), right where τ* dominates (cw_rendezvous: 4.1×; with
+    half the first batch's time taken as fixed, its second batch was predicted to fit at 0.5 s
+    and the deadline cut it in 15 of 20 runs). The prediction is `SAFETY` times the fit: a batch
+    cut by the deadline is wasted whole.
 
     A batch sized to fit the time left is predicted to be the last, so it plans without the
     rule's probe (`probing`), which could only inform a batch that will not follow; a batch
@@ -120,7 +124,7 @@ class BatchSizes:
         """(c, a) of seconds = c + a·W."""
         W, t = (np.array(v, dtype=float) for v in zip(*self.fits, strict=True))
         if W.size == 1:
-            return 0.5 * t[0], 0.5 * t[0] / max(W[0], 1.0)
+            return 0.0, t[0] / max(W[0], 1.0)
         a, c = np.polyfit(W, t, 1)
         if c < 0 or a <= 0:  # no fixed part to speak of: a rate through the origin
             return 0.0, float(np.dot(W, t) / np.dot(W, W))

@@ -423,6 +423,19 @@ def test_batch_sizes_grow_fourfold_then_fit_the_time_left_then_make_a_last_try()
     assert BatchSizes(limit=None, replay=[250, 700]).next(1, 250, 20.0, 0.0) == 700
 
 
+def test_after_one_batch_the_next_is_predicted_at_its_rate_without_a_fixed_part():
+    from dfmt_cli.planning.batches import SAFETY, BatchSizes
+
+    sizes = BatchSizes(limit=None, replay=None)
+    sizes.learn(0, 250, 20.0, 0.1)
+    W1 = BatchSizes.work(0, 250, 20.0)
+    assert sizes.model() == (0.0, 0.1 / W1)
+    degree = 20.0 * math.log(1000) / math.log(250)
+    t2 = SAFETY * 0.1 * BatchSizes.work(250, 1000, degree) / W1  # 4.9× the work: 0.58 s
+    assert sizes.next(1, 250, 20.0, remaining=t2 * 1.001) == 1000
+    assert sizes.next(1, 250, 20.0, remaining=t2 * 0.999) < 1000  # sized to fit instead
+
+
 def test_a_batch_sized_as_the_last_plans_without_the_probe():
     from dfmt_cli.planning.batches import SAFETY, BatchSizes
 

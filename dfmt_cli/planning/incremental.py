@@ -215,7 +215,7 @@ class GrowingRoadmap:
         (and the start's), the new pairs (new → old, old → new, new → new, start → new, new →
         goal), then the carried pairs into the goal node. Renumbering the start and goal node
         after the new samples is part of the copy."""
-        from .sort_jit import count_sources, place_by_source
+        from .sort_jit import place_parts
 
         old = self.N
         none = np.zeros(0, dtype=np.int8)
@@ -223,17 +223,7 @@ class GrowingRoadmap:
         parts = [(c.src, c.dst, c.cost, c.tau, c.verdict, r, old, N - old, 0),
                  *((p.src, p.dst, p.cost, p.tau, none, np.inf, N + 2, 0, -1) for p in news),
                  (c.src, c.dst, c.cost, c.tau, c.verdict, r, old, N - old, 1)]
-        counts = np.zeros(N + 3, dtype=np.int64)
-        for src, dst, cost, _, _, below, first, shift, mode in parts:
-            count_sources(src, dst, cost, below, first, shift, mode, counts[1:])
-        indptr = np.cumsum(counts)
-        E = int(indptr[-1])
-        out = _Edges(indptr, np.empty(E, dtype=np.int64), np.empty(E, dtype=np.int64),
-                     np.empty(E), np.empty(E), np.empty(E, dtype=np.int8))
-        slot = indptr[:-1].copy()
-        for part in parts:
-            place_by_source(*part, slot, out.src, out.dst, out.cost, out.tau, out.verdict)
-        return out
+        return _Edges(*place_parts(parts, N + 2, verdicts=True))  # samples, start, goal
 
     def roadmap(self, threshold: CostThreshold, timing: dict[str, float]) -> Roadmap:
         """This batch's roadmap: nodes (samples, start, goal centre) and the Near graph."""

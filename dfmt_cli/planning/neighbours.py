@@ -218,21 +218,13 @@ def by_source(parts: Sequence[PairSet], num_sources: int) -> tuple[NDArray, Pair
     by source then target when each part is and every source's pairs come from one part, or
     its targets ascend from part to part (near_forward_blocks' blocks; the start's and goal's
     pairs after them)."""
-    from .sort_jit import count_sources, place_by_source
+    from .sort_jit import place_parts
 
-    no_verdicts = np.zeros(0, dtype=np.int8)
-    counts = np.zeros(num_sources + 1, dtype=np.int64)
-    for p in parts:
-        count_sources(p.src, p.dst, p.cost, math.inf, num_sources, 0, -1, counts[1:])
-    indptr = np.cumsum(counts)
-    total = int(indptr[-1])
-    out = PairSet(np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64),
-                  np.empty(total), np.empty(total), sum(p.evaluated for p in parts))
-    slot = indptr[:-1].copy()
-    for p in parts:
-        place_by_source(p.src, p.dst, p.cost, p.tau, no_verdicts, math.inf, num_sources, 0, -1,
-                        slot, out.src, out.dst, out.cost, out.tau, no_verdicts)
-    return indptr, out
+    none = np.zeros(0, dtype=np.int8)  # no verdicts, no filter, no renumbering
+    indptr, src, dst, cost, tau, _ = place_parts(
+        [(p.src, p.dst, p.cost, p.tau, none, math.inf, num_sources, 0, -1) for p in parts],
+        num_sources, verdicts=False)
+    return indptr, PairSet(src, dst, cost, tau, sum(p.evaluated for p in parts))
 
 
 def all_pairs(system: System, sources: NDArray, targets: NDArray, r: float, *,

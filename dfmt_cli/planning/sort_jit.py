@@ -11,6 +11,9 @@ result with numpy's stable argsort.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+import numpy as np
 from numpy.typing import NDArray
 
 from ..jit import kernel
@@ -87,3 +90,21 @@ def transpose(src: NDArray, dst: NDArray, cost: NDArray, slot: NDArray, bwd_edge
         at = slot[j]
         bwd_edge[at], bwd_src[at], bwd_cost[at] = e, src[e], cost[e]
         slot[j] = at + 1
+
+
+def place_parts(parts: Sequence[tuple], num_sources: int, verdicts: bool) -> tuple[NDArray, ...]:
+    """The pairs of `parts`, each a tuple of `place_by_source`'s arguments up to `slot` (src,
+    dst, cost, tau, verdict, below, first_moved, shift, goal_mode), grouped by source by one
+    stable counting sort: (indptr, src, dst, cost, tau, verdict), the row pointer of
+    num_sources + 1 entries first, verdict empty unless `verdicts`."""
+    counts = np.zeros(num_sources + 1, dtype=np.int64)
+    for src, dst, cost, _, _, below, first_moved, shift, goal_mode in parts:
+        count_sources(src, dst, cost, below, first_moved, shift, goal_mode, counts[1:])
+    indptr = np.cumsum(counts)
+    E = int(indptr[-1])
+    out = (np.empty(E, dtype=np.int64), np.empty(E, dtype=np.int64), np.empty(E), np.empty(E),
+           np.empty(E if verdicts else 0, dtype=np.int8))
+    slot = indptr[:-1].copy()
+    for part in parts:
+        place_by_source(*part, slot, *out)
+    return (indptr, *out)

@@ -253,6 +253,34 @@ def test_peek_lists_the_smallest_live_queue_entries_in_order_without_popping():
     assert heap == before and peek([], 5) == []
 
 
+def test_the_compiled_wavefront_heap_pops_and_peeks_in_cost_then_index_order():
+    """DFMT*'s compiled H (dfmt_jit): pops in (Cost, node) order, ties to the lowest index, and
+    its look-ahead peek lists what plan.peek lists on a heapq heap of the same entries (a
+    wrong peek changes no plan, only which edges are checked together: this is its test)."""
+    from dfmt_cli.planning.planners import dfmt_jit
+
+    rng = np.random.default_rng(1)
+    costs = rng.integers(0, 40, 500).astype(float)  # many ties
+    nodes = rng.permutation(500)
+    key, node = np.empty(500), np.empty(500, dtype=np.int64)
+    front, out = np.empty(14, dtype=np.int64), np.empty(12, dtype=np.int64)
+    reference, size = [], 0
+    for c, v in zip(costs, nodes, strict=True):
+        size = dfmt_jit.push(key, node, size, c, v)
+        heapq.heappush(reference, (float(c), int(v)))
+        if size % 37 == 0:  # pops interleaved with pushes
+            assert dfmt_jit.pop(key, node, size) == heapq.heappop(reference)[1]
+            size -= 1
+        k = int(rng.integers(0, 13))
+        n = dfmt_jit.peek(key, node, size, k, front, out)
+        assert out[:n].tolist() == [v for _, v in peek(reference, k)]
+    popped = []
+    while size:
+        popped.append(dfmt_jit.pop(key, node, size))
+        size -= 1
+    assert popped == [v for _, v in sorted(reference)]
+
+
 def graph_of(num_nodes, edges):
     """A NeighbourGraph from {(i, j): cost}."""
     src, dst = (np.array(v, dtype=np.int64) for v in zip(*edges, strict=True))

@@ -79,7 +79,7 @@ every graph path. The first-connection variant keeps only that a path is found o
 not the cost bound.
 
 The main loop reads against the lines above; line 7's batched, memoised and look-ahead checked
-expansion is dfmt.py's (`_Wavefront`, the same helpers for both sides; the skip also filters
+expansion is wavefront.py's (`Wavefront`, the same helpers for both sides; the skip also filters
 the look-ahead). Only the nodes that join a tree can create a meeting (line 8), so μ costs
 O(|H_new|) per step.
 """
@@ -94,8 +94,8 @@ from numpy.typing import NDArray
 
 from ...world.settings import TERMINATIONS
 from ..graph import NeighbourGraph
-from .dfmt import _Wavefront
 from .plan import LOOKAHEAD, EdgeChecker, LazyChecks, Plan, Tree, failed, met
+from .wavefront import Wavefront
 
 Useful = Callable[[NDArray, NDArray], NDArray]  # (nodes, their Cost) -> keep them?
 
@@ -144,7 +144,7 @@ class _Side:
         self.expanded = 0
         self.z: int | None = None  # ∅: the side is exhausted
         if roots.size:
-            self.H = _Wavefront(graph, int(roots[0]))  # z ← the lowest-index root (all Cost 0)
+            self.H = Wavefront(graph, int(roots[0]))  # z ← the lowest-index root (all Cost 0)
             self.H.add(roots[1:], np.zeros(roots.size - 1))
             self.z = int(roots[0])
 

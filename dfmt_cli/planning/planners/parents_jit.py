@@ -1,8 +1,8 @@
-"""DFMT*'s y_min bookkeeping (dfmt._Parents, Algorithm 1 lines 7–8), compiled: the three
-updates run once per wavefront node, and compiled they cost less than the numpy calls that
-would prepare them. The semantics are dfmt._Parents' (ties to the lowest node index; an x's
-entry is exact whenever it is marked known); tests/planning/test_planners.py runs the literal
-Algorithm 1 against the planner that uses them."""
+"""The y_min bookkeeping of Algorithm 1 lines 7–8, compiled: called by DFMT*'s compiled loop
+(dfmt_jit.expand) and, for BDFMT*'s two trees, by wavefront.Parents, once per wavefront node
+each. The semantics are wavefront.Parents' (ties to the lowest node index; an x's entry is exact
+whenever it is marked known); tests/planning/test_planners.py runs the literal Algorithm 1
+against the planners that use them."""
 
 from __future__ import annotations
 

@@ -77,11 +77,15 @@ class LazyChecks:
         unknown = edges[self.verdict[edges] == 0]
         if unknown.size:
             # the planners' guesses are other nodes' edges, so the batch has no duplicates
-            batch = np.concatenate([unknown, *(g[self.verdict[g] == 0] for g in guesses())])
-            self.verdict[batch] = np.where(self.check(batch), 1, -1)
+            self.settle(np.concatenate([unknown, *(g[self.verdict[g] == 0] for g in guesses())]))
         self.asked += int(np.count_nonzero(~self.seen[edges]))
         self.seen[edges] = True
         return self.verdict[edges] > 0
+
+    def settle(self, batch: NDArray) -> None:
+        """Check the edges `batch` (unknown, no duplicates): what `free` does for a step and
+        its guesses, for a planner that counts `seen` and `asked` itself (dfmt_jit)."""
+        self.verdict[batch] = np.where(self.check(batch), 1, -1)
 
 
 @dataclass(frozen=True)

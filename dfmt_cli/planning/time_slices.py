@@ -74,25 +74,24 @@ def slices(system: System, r: float, states: tuple[NDArray, NDArray] | None = No
     if states is not None:
         bottom = _bottom(system, r, bottom, *states)
     count = max(_SLICES, math.ceil(math.log(r / bottom) / math.log(ratio)) + 1)
-    b = time_slices(r, count, ratio)
-    out = []
-    for j in range(b.size - 1):
-        sl = _slice(system, r, float(b[j]), float(b[j + 1]))
-        if sl is not None:
-            out.append(sl)
-    return out
+    return _slices_between(system, time_slices(r, count, ratio))
 
 
-def _slice(system: System, r: float, lo: float, hi: float) -> _Slice | None:
+def _slices_between(system: System, b: NDArray) -> list[_Slice]:
+    """The slices [b_j, b_{j+1}], their propagators in two batched calls; a slice whose
+    G(b_{j+1}) is singular in floats is left out (no pair is that cheap: c → ∞)."""
+    lo, hi = b[:-1], b[1:]
     V = system.staircase.V
-    W = whitening(propagators(system, [hi], staircase=True).G[0]) @ V.T
-    if np.isnan(W).any():
-        return None  # G(b) singular in floats: no pair is that cheap (c → ∞)
+    W = whitening(propagators(system, hi, staircase=True).G) @ V.T
     count = _SEARCH_SUB_CENTRES if _searched(system) else _SUB_CENTRES
-    subs = lo + (hi - lo) * (np.arange(count) + 0.5) / count
-    pm = propagators(system, subs, staircase=True)
-    return _Slice(lo, hi, W, [W @ V @ P @ V.T for P in pm.Phi], [W @ (V @ k) for k in pm.k],
-                  0.5 * (hi - lo) / count)
+    subs = lo[:, None] + (hi - lo)[:, None] * ((np.arange(count) + 0.5) / count)
+    pm = propagators(system, subs.ravel(), staircase=True)
+    n = system.n
+    Phi = (V @ pm.Phi @ V.T).reshape(lo.size, count, n, n)
+    k = (pm.k @ V.T).reshape(lo.size, count, n)
+    return [_Slice(float(lo[j]), float(hi[j]), W[j], list(W[j] @ Phi[j]),
+                   list(k[j] @ W[j].T), 0.5 * float(hi[j] - lo[j]) / count)
+            for j in range(lo.size) if not np.isnan(W[j]).any()]
 
 
 def _bottom(system: System, r: float, bottom: float, sources: NDArray,
@@ -108,9 +107,10 @@ def _bottom(system: System, r: float, bottom: float, sources: NDArray,
                      .round().astype(np.int64))
     sample = np.ascontiguousarray(sources[pick])
     for _ in range(_BOTTOM_HALVINGS):
-        sl = _slice(system, r, 0.0, bottom)
-        if sl is None:
+        one = _slices_between(system, np.array([0.0, bottom]))
+        if not one:
             break
+        sl = one[0]
         first, WPhi, Wk, base, reach, tail, W = _arrays_of(system, r, [sl])
         forest = Forest.build((targets @ W[0].T)[None])
         src, _ = candidates(sample, np.arange(sample.shape[0]), 0, sample.shape[0],
@@ -142,22 +142,18 @@ def _arrays_of(system: System, r: float, slices: list[_Slice]) -> tuple[NDArray,
     S = int(first[-1])
     WPhi = np.empty((S, n, n))
     Wk = np.empty((S, n))
-    reach = np.empty((S, terms + 1, n, n))
-    tail = np.zeros(S)
     for j, sl in enumerate(slices):
-        h = sl.half_width
-        for q in range(len(sl.WPhi)):
-            k = first[j] + q
-            WPhi[k], Wk[k] = sl.WPhi[q], sl.Wk[q]
-            term, fact = sl.WPhi[q].copy(), 1.0
-            for p in range(terms + 1):
-                fact *= p + 1
-                reach[k, p] = h ** (p + 1) / fact * term
-                term = term @ system.A
-            if not system.is_nilpotent:
-                a = system.A_norm * h
-                tail[k] = (a ** (terms + 1) * h * math.exp(a) / math.factorial(terms + 2)
-                           * np.linalg.norm(sl.WPhi[q], 2))
+        WPhi[first[j]:first[j + 1]], Wk[first[j]:first[j + 1]] = sl.WPhi, sl.Wk
+    h = np.repeat([sl.half_width for sl in slices], np.diff(first))
+    p = np.arange(terms + 1)
+    A_powers = np.array([np.linalg.matrix_power(system.A, q) for q in p]).reshape(-1, n, n)
+    scale = h[:, None] ** (p + 1) / np.cumprod(p + 1.0)  # h^{p+1}/(p+1)!
+    reach = scale[:, :, None, None] * np.einsum("kab,pbc->kpac", WPhi, A_powers)
+    tail = np.zeros(S)
+    if not system.is_nilpotent:
+        a = system.A_norm * h
+        tail = (a ** (terms + 1) * h * np.exp(a) / math.factorial(terms + 2)
+                * np.linalg.norm(WPhi, 2, axis=(1, 2)))
     base = np.array([math.sqrt(r - sl.a) for sl in slices])
     W = np.array([sl.W for sl in slices]).reshape(len(slices), n, n)
     return first, WPhi, Wk, base, reach, tail, W

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..dynamics.batched import equilibrated_cholesky
 from ..dynamics.propagation import propagators
@@ -97,14 +97,36 @@ def theorem_threshold(system: System, N: int, eta: float, free_volume: float) ->
                                         "mu_Mfree": free_volume, "N": N, "D_tilde": Dt})
 
 
-def _ellipsoid_count(system: System, r: float, N: int, free_volume: float) -> float:
-    """Expected Near⁺ count from the largest fixed-τ ellipsoid inside R⁺(x, r): a lower bound
-    of the reachable set's volume, so the count it predicts is reached at a smaller r."""
-    f = np.linspace(0.02, 0.98, 49)
-    taus = f * r
-    vol = unit_ball_volume(system.n) * ((r - taus) ** (system.n / 2)) * np.exp(
-        0.5 * log_det_gramian(system, taus))
-    return N * float(vol.max()) / free_volume
+def _ellipsoid_count(system: System, r: ArrayLike, N: int, free_volume: float) -> NDArray:
+    """Expected Near⁺ count from the largest fixed-τ ellipsoid inside R⁺(x, r), for each r: a
+    lower bound of the reachable set's volume, so the count it predicts is reached at a
+    smaller r."""
+    r = np.atleast_1d(np.asarray(r, dtype=float))
+    taus = r[:, None] * np.linspace(0.02, 0.98, 49)[None, :]
+    log_det = log_det_gramian(system, taus.ravel()).reshape(taus.shape)
+    vol = unit_ball_volume(system.n) * ((r[:, None] - taus) ** (system.n / 2)) * np.exp(
+        0.5 * log_det)
+    return N * vol.max(axis=1) / free_volume
+
+
+def _ellipsoid_scale(system: System, N: int, free_volume: float, count: float,
+                     r_max: float) -> float:
+    """An r (≤ r_max) within 5 % above the one at which `_ellipsoid_count` reaches `count`: the
+    scale of the fixed-τ bound's grid of τ (steps of 1.4×), so a factor of 2 brackets it and
+    one batched grid narrows it."""
+    def reaches(r: float) -> bool:
+        return bool(_ellipsoid_count(system, r, N, free_volume)[0] >= count)
+
+    lo = hi = 1.0
+    if reaches(hi):
+        while lo > 1e-9 and reaches(lo):
+            hi, lo = lo, lo / 2.0
+    else:
+        while hi < r_max and not reaches(hi):
+            lo, hi = hi, min(2.0 * hi, r_max)
+    grid = np.geomspace(lo, hi, 17)
+    reached = np.flatnonzero(_ellipsoid_count(system, grid, N, free_volume) >= count)
+    return float(grid[reached[0]]) if reached.size else hi
 
 
 def _fixed_tau_bound(system: System, points: NDArray, pick: NDArray, rank: int,
@@ -161,16 +183,8 @@ def calibrated_threshold(system: System, points: NDArray, *, connection: str, ta
         pooled = np.sort(costs.ravel())
         evaluations = costs.size
     else:
-        lo, hi = 1e-9, 1.0
         r_max = max_threshold(system)
-        while _ellipsoid_count(system, hi, N, free_volume) < 2 * target and hi < r_max:
-            hi = min(2.0 * hi, r_max)
-        for _ in range(60):  # bisection in log r for an ellipsoid count of 2·target
-            mid = math.sqrt(lo * hi)
-            if _ellipsoid_count(system, mid, N, free_volume) < 2 * target:
-                lo = mid
-            else:
-                hi = mid
+        hi = _ellipsoid_scale(system, N, free_volume, 2 * target, r_max)
         # a first guess that usually holds just enough pairs: the same order statistic of the
         # fixed-τ bounds on an evenly spaced quarter of the targets, 10 % beyond the rank
         # (cheap; usually enough, not a guarantee)

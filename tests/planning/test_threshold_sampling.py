@@ -104,3 +104,19 @@ def test_default_k0_is_fmt_star_constant_in_the_cost_ball_dimension_capped_at_8(
     assert default_k0(presets.double_integrator(dim=2)) == 8.0
     one = presets.double_integrator(dim=1)  # D̃ = 3: 8e/3 < 8
     assert default_k0(one) == pytest.approx(8 * math.e / 3)
+
+
+@pytest.mark.parametrize("system", [presets.double_integrator(2), presets.clohessy_wiltshire(),
+                                    presets.double_integrator(1)])
+@pytest.mark.parametrize("count", [5.0, 120.0, 3000.0])
+def test_the_ellipsoid_scale_is_within_five_percent_above_the_ellipsoid_count_crossing(system,
+                                                                                       count):
+    """The calibration's τ-grid scale: the count is reached there, and not 5 % below it (each
+    count checked on its own, unbatched)."""
+    from dfmt_cli.planning.threshold import _ellipsoid_count, _ellipsoid_scale, max_threshold
+
+    r_max = max_threshold(system)
+    r = _ellipsoid_scale(system, 2000, 3.7, count, r_max)
+    assert r <= r_max
+    assert _ellipsoid_count(system, [r], 2000, 3.7)[0] >= count
+    assert _ellipsoid_count(system, [r / 1.05], 2000, 3.7)[0] < count

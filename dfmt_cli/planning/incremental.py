@@ -82,20 +82,19 @@ class StreamSamples:
 
     def new_pairs(self, old: int, new: int, r: float, progress: Progress) -> list[PairSet]:
         """The Near pairs among the first `new` samples with c* < r and at least one endpoint
-        at index ≥ `old`, as parts: new → old, old → new, new → new (in that order, each
-        source's pairs in one part of each search, sorted by target: `GrowingRoadmap.grow`
-        relies on it)."""
+        at index ≥ `old`, as parts: new → all, then old → new (each source's pairs in one part
+        of each search, sorted by target: `GrowingRoadmap.grow` relies on it). The new samples'
+        pairs are one search against all targets: a source's search costs about as much
+        whatever the targets' number, so two searches (new → old, new → new) cost more (1.2×
+        at 4000 → 16 000 on the maze)."""
         system, cfg = self.problem.system, self.problem.planner
         kw = dict(connection=cfg.connection, tau=cfg.tau, progress=progress)
         x_old, x_new = self.states[:old], self.states[old:new]
-        searches = [(x_new, x_old, old, 0), (x_old, x_new, 0, old)] if old else []
-        parts = []
-        for sources, targets, src_offset, dst_offset in searches:
-            parts += _shifted(near_forward_blocks(system, sources, targets, r, **kw),
-                              src_offset, dst_offset)
-        parts += _shifted(near_forward_blocks(system, x_new, x_new, r, same_set=True, **kw),
-                          old, old)
-        return parts
+        if not old:
+            return near_forward_blocks(system, x_new, x_new, r, same_set=True, **kw)
+        parts = _shifted(near_forward_blocks(system, x_new, self.states[:new], r,
+                                             sources_at=old, **kw), old, 0)
+        return parts + _shifted(near_forward_blocks(system, x_old, x_new, r, **kw), 0, old)
 
 
 class CacheSamples(StreamSamples):
@@ -212,8 +211,8 @@ class GrowingRoadmap:
         """The carried pairs with c* < r (a filter) and the new ones, in this batch's graph
         order, by one stable counting sort by source (sort_jit.py) with the parts in an order
         that leaves every source's targets ascending: the carried pairs into old samples
-        (and the start's), the new pairs (new → old, old → new, new → new, start → new, new →
-        goal), then the carried pairs into the goal node. Renumbering the start and goal node
+        (and the start's), the new pairs (new → all, old → new, start → new, new → goal), then
+        the carried pairs into the goal node. Renumbering the start and goal node
         after the new samples is part of the copy."""
         from .sort_jit import place_parts
 

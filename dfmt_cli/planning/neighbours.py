@@ -143,10 +143,13 @@ def near_forward(system: System, sources: NDArray, targets: NDArray, r: float, *
 
 def near_forward_blocks(system: System, sources: NDArray, targets: NDArray, r: float, *,
                         connection: str = "optimal", tau: float = 0.5, same_set: bool = False,
+                        sources_at: int | None = None,
                         progress: Progress = silent) -> list[PairSet]:
     """The pairs of `near_forward`, as its blocks found them: each source's pairs in one block,
     sorted by target, the blocks in a spatial order of the sources (`by_source` puts them in
-    order; a graph built from them needs no sorted copy first)."""
+    order; a graph built from them needs no sorted copy first). With `sources_at`, the sources
+    are targets[sources_at:] (a growing set's new samples against all of it), and each
+    source's pair with itself is left out before its cost is evaluated."""
     from .kdtree import Forest
     from .neighbours_jit import ball_candidates, candidates
 
@@ -183,6 +186,9 @@ def near_forward_blocks(system: System, sources: NDArray, targets: NDArray, r: f
 
     def block_pairs(block: tuple[int, int]) -> PairSet:
         src, dst = search(block)
+        if sources_at is not None:
+            others = dst != src + sources_at
+            src, dst = src[others], dst[others]
         taus, cost = exact(src, dst)
         keep = cost < r
         return PairSet(src[keep], dst[keep], cost[keep], taus[keep], evaluated=int(src.size))

@@ -40,7 +40,7 @@ def dfmt(graph: NeighbourGraph, start: int, goal: NDArray, check: EdgeChecker, *
     state = np.zeros(len(dfmt_jit.STATE), dtype=np.int64)
     state[dfmt_jit.Z] = start  # line 2: z ← x_init
     checks = LazyChecks(graph.num_edges, check)
-    g = graph
+    g = graph  # the arrays in `expand`'s order
     buffers, new_cost, front = dfmt_jit.scratch(N, lookahead)
     request = np.empty(N + 1, dtype=np.int64)  # x_near's and the look-ahead's: each x once
     arrays = (g.indptr, g.indices, g.cost, g.tau, g.bwd_indptr, g.bwd_indices, g.bwd_cost,
@@ -49,8 +49,8 @@ def dfmt(graph: NeighbourGraph, start: int, goal: NDArray, check: EdgeChecker, *
               np.empty(N), np.empty(N, dtype=np.int64),  # H's heap: keys and nodes
               np.zeros(N, dtype=bool), np.full(N, -1, dtype=np.int64), np.full(N, np.inf),
               np.zeros(N, dtype=np.int64),  # y_min entries: known, y, total, edge id
-              np.zeros(N, dtype=np.int64), checks.verdict, checks.seen, buffers, new_cost,
-              front, request, state, lookahead)
+              np.zeros(N, dtype=np.int64),  # the look-ahead's marks (stamps, state[STAMP])
+              checks.verdict, checks.seen, buffers, new_cost, front, request, state, lookahead)
     while (outcome := dfmt_jit.expand(*arrays)) == dfmt_jit.NEEDS_VERDICTS:  # lines 3–19
         checks.settle(request[:state[dfmt_jit.REQUESTED]])  # line 9's CollisionFree
     expanded, asked = int(state[dfmt_jit.EXPANDED]), int(state[dfmt_jit.ASKED])

@@ -101,6 +101,18 @@ def peek(h_key: NDArray, h_node: NDArray, size: int, k: int, front: NDArray,
 
 
 @kernel
+def _unknown_parent_edges(xs: NDArray, edge: NDArray, verdict: NDArray, request: NDArray,
+                          n: int) -> int:
+    """Append to request[:n] the edges (y_min, x) of the xs whose verdict is unknown (distinct
+    xs: distinct edges); returns the new count."""
+    for x in xs:
+        if verdict[edge[x]] == 0:
+            request[n] = edge[x]
+            n += 1
+    return n
+
+
+@kernel
 def _guesses(x_near: NDArray, indptr: NDArray, indices: NDArray, bwd_indptr: NDArray,
              bwd_indices: NDArray, bwd_cost: NDArray, bwd_edge: NDArray, h_cost: NDArray,
              unvisited: NDArray, h_key: NDArray, h_node: NDArray, known: NDArray, y: NDArray,
@@ -125,12 +137,7 @@ def _guesses(x_near: NDArray, indptr: NDArray, indices: NDArray, bwd_indptr: NDA
                 xs[m] = x
                 m += 1
     scan(xs[:m], bwd_indptr, bwd_indices, bwd_cost, bwd_edge, h_cost, known, y, best, edge)
-    for j in range(m):
-        e = edge[xs[j]]
-        if verdict[e] == 0:  # other nodes' edges: none is in the request already
-            request[n] = e
-            n += 1
-    return n
+    return _unknown_parent_edges(xs[:m], edge, verdict, request, n)  # none of x_near's
 
 
 @kernel
@@ -156,11 +163,7 @@ def expand(indptr: NDArray, indices: NDArray, gcost: NDArray, gtau: NDArray,
         x_near = x_buf[:m]
         # lines 7–8 for every x ∈ X_near at once: y_min chosen before any x joins the tree
         scan(x_near, bwd_indptr, bwd_indices, bwd_cost, bwd_edge, h_cost, known, y, best, edge)
-        n = 0
-        for x in x_near:  # line 9 needs these verdicts
-            if verdict[edge[x]] == 0:
-                request[n] = edge[x]
-                n += 1
+        n = _unknown_parent_edges(x_near, edge, verdict, request, 0)  # line 9 needs these
         if n:
             state[REQUESTED] = _guesses(x_near, indptr, indices, bwd_indptr, bwd_indices,
                                         bwd_cost, bwd_edge, h_cost, unvisited, h_key, h_node,

@@ -15,6 +15,7 @@ import typer
 
 from . import commands, display
 from .cli_support import add_options, choices, command, keyword, run_and_exit, show_version
+from .pages import small_pages
 from .world.settings import settings_for
 
 app = typer.Typer(no_args_is_help=True)
@@ -238,6 +239,7 @@ def bench_steering_command(
 
 
 def main() -> None:
+    small_pages()  # the process is the command's: numpy's huge-page advice off (pages.py)
     # SIGTERM unwinds like Ctrl-C: temporaries, locks and bench caches are removed on the way.
     signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
     run_and_exit(app)

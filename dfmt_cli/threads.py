@@ -63,13 +63,22 @@ def map_blocks(func: Callable[[T], R], blocks: Sequence[T]) -> list[R]:
     if min(threads, len(blocks)) <= 1 or getattr(_local, "worker", False):
         return [func(b) for b in blocks]
     futures = [_executor(threads).submit(func, b) for b in blocks]
+    results: list[R] = []
     try:
-        return [f.result() for f in futures]
+        for future in futures:
+            results.append(future.result())
+        return results
     except BaseException:
-        for f in futures:
-            f.cancel()
+        for future in futures:
+            future.cancel()
         wait(futures)
         raise
+    finally:
+        # A raising block's exception holds this frame (its traceback) and the frame held its
+        # future, which holds the exception: a cycle that kept the finished blocks' results (an
+        # abandoned Near search's pairs, gigabytes at N ≈ 10⁵) alive until a full garbage
+        # collection, beside the next solve (tests/test_threads.py).
+        futures = future = results = None  # type: ignore[assignment]
 
 
 def pair_blocks(count: int, size: int = 16_384) -> list[slice]:

@@ -3,9 +3,11 @@ calls run in turn, a raising block cancels the blocks not yet started, a forked 
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import threading
 import time
+import weakref
 
 import pytest
 
@@ -66,6 +68,32 @@ def test_a_raising_block_cancels_the_blocks_not_yet_started(two_threads):
     count = len(started)
     time.sleep(0.05)
     assert len(started) == count < 200  # nothing runs on after the exception propagated
+
+
+class _Result:
+    """A block's result that can be watched for being freed (weakref)."""
+
+
+def test_a_raising_block_leaves_no_cycle_that_keeps_the_finished_blocks_results(two_threads):
+    # an abandoned Near search's finished blocks hold its pairs: they must be freed when the
+    # exception is, not at the next full garbage collection
+    freed = []
+
+    def block(i: int) -> _Result:
+        if i == 6:
+            time.sleep(0.02)  # the blocks before it finish first
+            raise KeyError("stop")
+        result = _Result()
+        weakref.finalize(result, freed.append, i)
+        return result
+
+    gc.disable()
+    try:
+        with pytest.raises(KeyError):
+            threads.map_blocks(block, range(8))
+        assert sorted(freed) == [i for i in range(8) if i != 6]
+    finally:
+        gc.enable()
 
 
 def _child(queue) -> None:

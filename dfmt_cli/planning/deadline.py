@@ -78,6 +78,10 @@ class Deadline:
             with self.lock:
                 if not self._closed.is_set():
                     outcome.append(result)
+            # an exception's traceback holds this frame and the batch's below it: without this
+            # the cycle kept an abandoned batch's arrays (gigabytes at N ≈ 10⁵) until the next
+            # full garbage collection, so the next solve of the process ran beside them
+            del result
 
         thread = threading.Thread(target=target, name="dfmt-batch", daemon=True)
         thread.start()

@@ -5,10 +5,12 @@ of its batch sizes, the deadline stops work, and a cached run plans on prefixes 
 from __future__ import annotations
 
 import dataclasses
+import gc
 import json
 import math
 import threading
 import time
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -282,6 +284,30 @@ def test_within_returns_raises_or_closes_the_deadline_on_an_overrun():
     with pytest.raises(DeadlineError):
         late.check(late.at - 1.0)
     Deadline.after(30.0).check(late.at - 1.0)  # (an open deadline accepts that reading)
+
+
+def test_an_abandoned_batch_is_freed_when_it_stops_not_at_a_garbage_collection():
+    # its arrays (gigabytes at N ≈ 10⁵) would otherwise sit beside the next solve of the process
+    late, release, freed = Deadline.after(0.05), threading.Event(), []
+
+    class Arrays:
+        pass
+
+    def batch():
+        arrays = Arrays()  # the abandoned batch's own data, a local of its frame
+        weakref.finalize(arrays, freed.append, True)
+        release.wait(30.0)
+        late.check()
+
+    gc.disable()
+    try:
+        with pytest.raises(DeadlineError):
+            late.within(batch)
+        release.set()
+        settle()
+        assert freed == [True]
+    finally:
+        gc.enable()
 
 
 def test_a_deadline_stops_the_near_search_at_the_next_block(monkeypatch):

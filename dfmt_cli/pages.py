@@ -21,12 +21,11 @@ VARIABLE = "NUMPY_MADVISE_HUGEPAGE"
 _SETTER_MODULES = ("numpy._core.multiarray", "numpy.core.multiarray")
 
 
-def small_pages() -> bool:
+def small_pages() -> None:
     """Turn numpy's huge-page advice off in this process and in the processes it starts
-    (bench and Dask workers read the variable), unless `NUMPY_MADVISE_HUGEPAGE` is set;
-    returns whether it did."""
+    (bench and Dask workers read the variable), unless `NUMPY_MADVISE_HUGEPAGE` is set."""
     if VARIABLE in os.environ:
-        return False
+        return
     os.environ[VARIABLE] = "0"
     for name in _SETTER_MODULES:
         try:
@@ -35,4 +34,3 @@ def small_pages() -> bool:
             continue
         setter(False)
         break
-    return True

@@ -77,13 +77,14 @@ class _Result:
 def test_a_raising_block_leaves_no_cycle_that_keeps_the_finished_blocks_results(two_threads):
     # an abandoned Near search's finished blocks hold its pairs: they must be freed when the
     # exception is, not at the next full garbage collection
-    freed = []
+    made, freed = [], []
 
     def block(i: int) -> _Result:
         if i == 6:
             time.sleep(0.02)  # the blocks before it finish first
             raise KeyError("stop")
         result = _Result()
+        made.append(i)
         weakref.finalize(result, freed.append, i)
         return result
 
@@ -91,7 +92,8 @@ def test_a_raising_block_leaves_no_cycle_that_keeps_the_finished_blocks_results(
     try:
         with pytest.raises(KeyError):
             threads.map_blocks(block, range(8))
-        assert sorted(freed) == [i for i in range(8) if i != 6]
+        # every block that ran (a block after it may have been cancelled before it started)
+        assert set(range(6)) <= set(made) and sorted(freed) == sorted(made)
     finally:
         gc.enable()
 

@@ -114,7 +114,12 @@ class Theorem(Rule):
 
 
 # The self-tuning rule's constants (README, "Anytime planning"):
-TUNE_STEP = math.sqrt(2.0)  # k moves by this factor per batch
+TUNE_STEP = 2.0  # k moves by this factor per probe: from k₀ to its bound 4 k₀ in two
+# What the next doubling of N is predicted to gain, as a share of the last batch-to-batch gain
+# per doubling: the gains shrink as the cost converges (the grids' k₀ = 8 columns: the maze
+# gained 0.20 per doubling from N = 1000 to 4000, then 0.075 to 16 000), and the gain from
+# the very first batches (250 → 1000) overstated the samples' worth the most (README)
+GAIN_DECAY = 0.5
 # Below this N the probe cost 10–30 % of a batch (its search is mostly per-call overhead) and
 # its comparison was too lumpy to steer k (measured on the maze)
 PROBE_SAMPLES = 2000
@@ -124,10 +129,11 @@ AO_SAMPLES = 1_000_000  # beyond this N the neighbour count grows like log² N (
 class SelfTuning(Rule):
     """k per batch from a paired probe (README, "Anytime planning"): a solved batch of at
     least `PROBE_SAMPLES` samples, after an earlier solved one, also plans on its own samples
-    at half the neighbour count; when halving the neighbours lost less than a doubling of N
-    has been gaining, neighbours are traded for samples (k ÷ √2), otherwise the other way
-    (k × √2), within [k_min, k_max]. A solved batch no cheaper than an earlier one sets k to
-    k_max without a probe. Until a first path is found the threshold is held."""
+    at half the neighbour count; when halving the neighbours lost less than the next doubling
+    of N is predicted to gain (`GAIN_DECAY` times the last doubling's gain), neighbours are
+    traded for samples (k ÷ 2), otherwise the other way (k × 2), within [k_min, k_max]. A
+    solved batch no cheaper than an earlier one sets k to k_max without a probe. Until a
+    first path is found the threshold is held."""
 
     mode = "tuned"
     probes = True
@@ -164,7 +170,7 @@ class SelfTuning(Rule):
                 return
         if not (self.gains and math.isfinite(last.probe_cost)):
             return  # nothing to compare: k stays
-        gain_samples = float(np.mean(self.gains[-2:]))  # per doubling of N
+        gain_samples = GAIN_DECAY * self.gains[-1]  # of the next doubling of N, predicted
         loss_neighbours = last.probe_cost - last.cost  # of halving k at this N
         self.k *= TUNE_STEP if loss_neighbours > gain_samples else 1 / TUNE_STEP
         self.k = min(max(self.k, self.k_min), self.k_max)

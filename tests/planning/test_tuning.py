@@ -56,15 +56,23 @@ def test_the_self_tuning_rule_trades_neighbours_for_samples_by_what_it_saw():
     assert th.value == 3.0 and th.details["k0"] > base
     rule.advance(unsolved)
     assert rule.k == base
-    # halving the neighbours lost 0.6, a doubling of N gained 0.25: more neighbours
-    seen = [obs(250, 8.5, 8.6), obs(1000, 8.0, 8.6)]
+    # halving the neighbours lost 0.2; the last doubling of N gained 0.25, so the next one is
+    # predicted to gain half that, 0.125: more neighbours
+    seen = [obs(250, 8.5, 8.6), obs(1000, 8.0, 8.2)]
     rule.advance(seen)
-    assert rule.k == pytest.approx(base * math.sqrt(2))
-    # now halving lost 0.05 while the last two doublings gained 0.175 on average: fewer
-    seen.append(obs(4000, 7.8, 7.85))
+    assert rule.k == pytest.approx(base * 2)
+    # now halving lost 0.04 while the next doubling is predicted to gain 0.1 / 2: fewer
+    seen.append(obs(4000, 7.8, 7.84))
     rule.advance(seen)
     assert rule.k == pytest.approx(base)
-    seen.append(obs(16000, 7.7, 7.7))  # never below the default k₀ (measured: fewer lose)
+    # halving lost 0.03, more than the 0.05 / 2 predicted: more, by the last gain alone (the
+    # earlier, larger gains no longer count)
+    seen.append(obs(16000, 7.7, 7.73))
+    rule.advance(seen)
+    assert rule.k == pytest.approx(base * 2)
+    seen.append(obs(64000, 7.6, 7.6))
+    rule.advance(seen)
+    seen.append(obs(256000, 7.5, 7.5))  # never below the default k₀ (measured: fewer lose)
     rule.advance(seen)
     assert rule.k == pytest.approx(rule.k_min) == pytest.approx(base)
     for _ in range(10):  # nor beyond four times it
@@ -82,7 +90,7 @@ def test_a_batch_no_cheaper_than_an_earlier_one_sets_k_to_its_maximum_without_a_
     assert rule.k == pytest.approx(rule.k_max) == pytest.approx(4 * base)
     seen.append(obs(4000, 7.5, 7.52))  # a gain, and halving cost little: fewer neighbours
     rule.advance(seen)
-    assert rule.k == pytest.approx(rule.k_max / math.sqrt(2))
+    assert rule.k == pytest.approx(rule.k_max / 2)
     seen.append(obs(16000, 7.5, 7.45, best=7.5))  # equal to the best: nothing gained
     rule.advance(seen)
     assert rule.k == pytest.approx(rule.k_max)

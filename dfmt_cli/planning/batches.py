@@ -14,6 +14,11 @@ FIRST_BATCH = 250  # N of the first batch: ~0.1 s on the shipped problems' syste
 GROWTH = 4.0  # N at most quadruples from batch to batch
 MIN_GROWTH = 1.25  # a last batch smaller than this much growth is not started
 SAFETY = 1.2  # how pessimistic the prediction of the next batch's seconds is
+# ... and for a batch predicted to run longer than LONG_BATCH seconds: the 60 s maze solves'
+# last batches (90 000–125 000 samples, 4–5 GB) ran 1.02–1.55× their prediction on the
+# reference machine, whose memory beyond ~3.5 GB took 20× longer to touch first (README,
+# "Anytime planning"); no batch of a budget up to 12 s is that long
+LONG_BATCH, SAFETY_LONG = 10.0, 1.6
 
 
 @dataclass(frozen=True)
@@ -90,8 +95,9 @@ class BatchSizes:
     fixed part: pessimistic where small batches are mostly fixed cost (the maze's second batch
     took 2.3× its first for 4.9× the work), right where τ* dominates (cw_rendezvous: 4.1×; with
     half the first batch's time taken as fixed, its second batch was predicted to fit at 0.5 s
-    and the deadline cut it in 15 of 20 runs). The prediction is `SAFETY` times the fit: a batch
-    cut by the deadline is wasted whole.
+    and the deadline cut it in 15 of 20 runs). The prediction is `SAFETY` times the fit, or
+    `SAFETY_LONG` times when the fit exceeds `LONG_BATCH` seconds: a batch cut by the deadline
+    is wasted whole, and the longer it runs, the more of the machine's memory it touches.
 
     A batch sized to fit the time left is predicted to be the last, so it plans without the
     rule's probe (`probing`), which could only inform a batch that will not follow; a batch
@@ -144,7 +150,8 @@ class BatchSizes:
 
         def seconds(M: int, probe: bool = False) -> float:
             main = c + a * self.work(N, M, degree * math.log(M) / math.log(N))
-            return SAFETY * main * (1.0 + (self.probe_share if probe else 0.0))
+            margin = SAFETY_LONG if main > LONG_BATCH else SAFETY  # non-decreasing in M
+            return margin * main * (1.0 + (self.probe_share if probe else 0.0))
 
         self.probing = seconds(top, probe=True) <= remaining
         if self.probing or seconds(top) <= remaining:

@@ -462,6 +462,22 @@ def test_after_one_batch_the_next_is_predicted_at_its_rate_without_a_fixed_part(
     assert sizes.next(1, 250, 20.0, remaining=t2 * 0.999) < 1000  # sized to fit instead
 
 
+def test_a_batch_predicted_to_run_long_is_sized_with_the_wider_margin():
+    from dfmt_cli.planning.batches import LONG_BATCH, SAFETY, SAFETY_LONG, BatchSizes
+
+    sizes = BatchSizes(limit=None, replay=None)
+    sizes.learn(0, 250, 20.0, 4.0)  # a slow system: 4 s for the first batch
+    c, a = sizes.model()
+
+    def fit(M: int) -> float:  # the model's seconds for the batch 250 → M
+        return c + a * BatchSizes.work(250, M, 20.0 * math.log(M) / math.log(250))
+
+    M = sizes.next(1, 250, 20.0, remaining=25.0)  # 4× would take 19.6 s: too long for 25 s
+    assert fit(M) > LONG_BATCH and SAFETY_LONG * fit(M) <= 25.0 < SAFETY_LONG * fit(M + 1)
+    M = sizes.next(1, 250, 20.0, remaining=6.0)  # a short batch keeps the narrow margin
+    assert fit(M) <= LONG_BATCH and SAFETY * fit(M) <= 6.0 < SAFETY * fit(M + 1)
+
+
 def test_a_batch_sized_as_the_last_plans_without_the_probe():
     from dfmt_cli.planning.batches import SAFETY, BatchSizes
 

@@ -147,7 +147,6 @@ class SelfTuning(Rule):
         self.k_min, self.k_max = self.LOW * base, self.HIGH * base
         super().__init__(problem, self.START * base)
         self.k = self.k0
-        self.gains: list[float] = []  # cost gained per doubling of N, batch to batch
 
     def k_for(self, N: int) -> float:
         return self.k * ao_factor(N)
@@ -160,17 +159,18 @@ class SelfTuning(Rule):
         if last is None or not math.isfinite(last.cost):
             return
         solved = [o for o in seen if math.isfinite(o.cost)]
-        if len(solved) >= 2:
-            a = solved[-2]
-            self.gains.append((a.cost - last.cost) / math.log2(last.N / a.N))
-            if last.cost >= min(o.cost for o in solved[:-1]):
-                # more samples gained nothing at this k: neighbours are missing, not samples
-                # (di3_gravity's 2-segment paths need r ≈ 3.7; a doubling of k was too slow)
-                self.k = self.k_max
-                return
-        if not (self.gains and math.isfinite(last.probe_cost)):
+        if len(solved) < 2:
             return  # nothing to compare: k stays
-        gain_samples = GAIN_DECAY * self.gains[-1]  # of the next doubling of N, predicted
+        if last.cost >= min(o.cost for o in solved[:-1]):
+            # more samples gained nothing at this k: neighbours are missing, not samples
+            # (di3_gravity's 2-segment paths need r ≈ 3.7; a doubling of k was too slow)
+            self.k = self.k_max
+            return
+        if not math.isfinite(last.probe_cost):
+            return  # no probe: k stays
+        a = solved[-2]
+        gain = (a.cost - last.cost) / math.log2(last.N / a.N)  # per doubling, batch to batch
+        gain_samples = GAIN_DECAY * gain  # of the next doubling of N, predicted
         loss_neighbours = last.probe_cost - last.cost  # of halving k at this N
         self.k *= TUNE_STEP if loss_neighbours > gain_samples else 1 / TUNE_STEP
         self.k = min(max(self.k, self.k_min), self.k_max)

@@ -70,8 +70,9 @@ def test_the_self_tuning_rule_trades_neighbours_for_samples_by_what_it_saw():
     seen.append(obs(16000, 7.7, 7.73))
     rule.advance(seen)
     assert rule.k == pytest.approx(base * 2)
-    seen.append(obs(64000, 7.6, 7.6))
+    seen.append(obs(64000, 7.6, 7.6))  # halving lost nothing: fewer
     rule.advance(seen)
+    assert rule.k == pytest.approx(base)
     seen.append(obs(256000, 7.5, 7.5))  # never below the default k₀ (measured: fewer lose)
     rule.advance(seen)
     assert rule.k == pytest.approx(rule.k_min) == pytest.approx(base)

@@ -133,6 +133,8 @@ def solve_record(result: Any, paths: list[Path]) -> dict[str, Any]:
         c = result.closest
         record["closest"] = {"state": c.state.tolist(), "distance_to_goal": c.distance}
         record["hints"] = result.hints()
+    if result.refinement is not None:
+        record["refinement"] = result.refinement.record()
     if result.anytime is not None:
         record["anytime"] = result.anytime.record()
         record["history"] = [b.record() for b in result.history]
@@ -177,6 +179,12 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
         table.add_row("verified", f"{'collision-free' if v.collision_free else '[red]COLLISION[/]'}"
                                   f" at resolution {v.resolution:.3g}{within}")
         table.add_row("controls", escape(_control_ranges(result.problem, v)))
+        sc = result.refinement
+        if sc is not None:
+            table.add_row("shortcut", f"{sc.cost_before:.6g} → {sc.total:.6g} "
+                                      f"({100 * (sc.total / sc.cost_before - 1):+.2f}%): "
+                                      f"{sc.keep[-1]} → {sc.keep.size - 1} segments, "
+                                      f"{sc.checked} of {sc.tried} shortcuts checked")
     else:
         table.add_row("status", f"[red]failed[/]: no path found ({escape(plan.reason)})")
         c = result.closest

@@ -47,13 +47,15 @@ QUICK = {"samples": (300, 600), "runs": 3}
 # ends however it ends; a folder left by a killed run is removed by the next run (report.py).
 CACHE_DIR_PREFIX = ".bench-caches-"
 PHASES = ("sampling", "cost_threshold", "neighbours", "cache_load", "collision_checks",
-          "search", "verification")
+          "search", "verification", "refinement")
 # termination: bdfmt's setting (blank for the other planners); collision_edges_checked counts
 # the edges CollisionFree rolled out, look-ahead guesses included (collision_checks: those the
-# search asked about)
+# search asked about); planner_cost is the cost of the path the planner found, before
+# `refine: shortcut` (the same as cost without it)
 RUN_COLUMNS = ["variant", "algorithm", "termination", "connection", "cache", "N", "run", "seed",
                "samples_used", "cost_threshold", "cost_threshold_mode", "success", "cost",
-               "duration", "control_energy", "time_total", *(f"time_{p}" for p in PHASES),
+               "planner_cost", "duration", "control_energy", "time_total",
+               *(f"time_{p}" for p in PHASES),
                "cost_evaluations", "collision_checks", "collision_edges_checked",
                "nodes_expanded", "tree_size", "peak_memory_mb", "workers", "threads", "error",
                "k0", "time_limit", "found_at", "batches"]
@@ -209,7 +211,9 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
         if result.solved:
             traj = result.trajectory
             row.update(cost=traj.cost, duration=traj.duration,
-                       control_energy=traj.control_energy)
+                       control_energy=traj.control_energy,
+                       planner_cost=traj.cost if result.refinement is None
+                       else result.refinement.cost_before)
         else:
             row["error"] = f"no path: {result.plan.reason}"
     except Exception as exc:  # a crash in one solve must not lose the others

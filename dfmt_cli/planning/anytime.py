@@ -37,6 +37,7 @@ from .neighbours import PairSet
 from .planners import PLANNERS, variant_label
 from .planners.plan import Tree, failed
 from .roadmap import Roadmap
+from .shortcut import refine
 from .threshold import CostThreshold
 from .tuning import PROBE_SAMPLES, Observation, degree_threshold, rule_for
 
@@ -74,6 +75,7 @@ class _Best:
     plan: Any = None
     trajectory: Any = None
     verification: Any = None
+    refinement: Any = None
     index: int | None = None
     cost: float = math.inf
 
@@ -152,7 +154,8 @@ def anytime_solve(problem: Problem, *, cache: NeighbourCache | None = None,
     # copies: an abandoned batch may still be winding down on its thread
     return SolveResult(problem, roadmap, plan, best.trajectory, best.verification, dict(run.timing),
                        counts, tuple(run.notes), closest=None if plan.solved
-                       else closest_reached(problem, roadmap, plan), anytime=record)
+                       else closest_reached(problem, roadmap, plan), anytime=record,
+                       refinement=best.refinement)
 
 
 def replay(problem: Problem, history: Sequence[Batch | dict[str, Any]], *,
@@ -324,20 +327,26 @@ class _Run:
         collision = checker.stats.seconds - seconds
         self.timing["collision_checks"] = self.timing.get("collision_checks", 0.0) + collision
         t = self._phase("search", t + collision)
-        trajectory = verification = None
-        if plan.solved and plan.cost < self.best.cost:  # the others are never returned
+        trajectory = verification = refinement = None
+        if plan.solved:  # its shortcut (refine) is what would be returned
             recheck_segments(problem, roadmap, plan)
+            plan, refinement = refine(problem, roadmap.nodes, plan)
+            if refinement is not None:  # its seconds are the refinement's, not verification's
+                self.timing["refinement"] = self.timing.get("refinement", 0.0) + \
+                    refinement.seconds
+                t += refinement.seconds
+        if plan.solved and plan.cost < self.best.cost:  # the others are never returned
             trajectory = Trajectory(problem.system, roadmap.nodes[plan.path], plan.edge_tau,
                                     plan.edge_cost)
             verification = verify(problem, trajectory,
                                   problem.collision_resolution / VERIFY_FACTOR)
         self._phase("verification", t)
         with self.deadline.lock:  # published whole, or (the deadline closed) not at all
-            return self._publish(k, role, roadmap, plan, trajectory, verification, evaluated,
-                                 checker.stats.edges_checked - checked)
+            return self._publish(k, role, roadmap, plan, trajectory, verification, refinement,
+                                 evaluated, checker.stats.edges_checked - checked)
 
     def _publish(self, k: int, role: str, roadmap: Roadmap, plan: Any, trajectory: Any,
-                 verification: Any, evaluated: int, checked: int) -> Batch:
+                 verification: Any, refinement: Any, evaluated: int, checked: int) -> Batch:
         now = time.perf_counter()
         self.deadline.check(now)  # the same reading: a plan kept was found within the budget
         begun = self.history[-1].found_at if self.history else 0.0
@@ -352,6 +361,7 @@ class _Run:
                 not math.isfinite(best.cost) and role == "batch"):
             best.roadmap, best.plan, best.trajectory = roadmap, plan, trajectory
             best.verification, best.index = verification, len(self.history) - 1
+            best.refinement = refinement
             best.cost = plan.cost if plan.solved else math.inf
         return entry
 

@@ -26,6 +26,7 @@ from .collision import CollisionChecker
 from .deadline import settle
 from .planners import PLANNERS, Plan, variant_label
 from .roadmap import Roadmap, build_roadmap, roadmap_from_cache
+from .shortcut import Shortcut, refine
 
 VERIFY_FACTOR = 10  # the final trajectory is re-checked at a 10× finer resolution
 # A returned segment's cost must agree with the steering core's to this relative tolerance
@@ -107,6 +108,9 @@ class SolveResult:
     closest: Closest | None = None
     # with a time limit: the batches, which one was returned, why planning stopped
     anytime: AnytimeRun | None = None
+    # with `refine: shortcut`: what the shortcut did to the found path (the plan holds the
+    # refined path)
+    refinement: Shortcut | None = None
 
     @property
     def history(self) -> tuple[Batch, ...]:
@@ -280,13 +284,17 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
         plan = replace(plan, reason=start_blocked(problem, roadmap) or plan.reason)
     timing["collision_checks"] = checker.stats.seconds
     timing["search"] = elapsed - checker.stats.seconds
-    trajectory = verification = None
+    trajectory = verification = refinement = None
     if plan.solved:
         t0 = time.perf_counter()
         recheck_segments(problem, roadmap, plan)
+        plan, refinement = refine(problem, nodes, plan)
         trajectory = Trajectory(problem.system, nodes[plan.path], plan.edge_tau, plan.edge_cost)
         verification = verify(problem, trajectory, problem.collision_resolution / VERIFY_FACTOR)
         timing["verification"] = time.perf_counter() - t0
+        if refinement is not None:
+            timing["refinement"] = refinement.seconds
+            timing["verification"] -= refinement.seconds
     counts = {
         "samples": int(roadmap.samples.states.shape[0]),
         "samples_drawn": int(roadmap.samples.drawn),
@@ -304,7 +312,7 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
     }
     return SolveResult(problem, roadmap, plan, trajectory, verification, timing, counts,
                        roadmap.notes, closest=None if plan.solved
-                       else closest_reached(problem, roadmap, plan))
+                       else closest_reached(problem, roadmap, plan), refinement=refinement)
 
 
 def start_blocked(problem: Problem, roadmap: Roadmap) -> str | None:

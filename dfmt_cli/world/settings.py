@@ -24,6 +24,7 @@ ALGORITHMS = ("dfmt", "dprm", "bdfmt")
 TERMINATIONS = ("best", "first")  # when bdfmt stops
 CONNECTIONS = ("optimal", "fixed")
 SAMPLERS = ("uniform", "halton")
+REFINEMENTS = ("none", "shortcut")  # what happens to a found path before it is returned
 SOLVE, CACHE, BENCH = "solve", "cache build", "bench"
 
 
@@ -191,7 +192,7 @@ class PlannerConfig:
     Parameters
     ----------
     algorithm, connection, tau, samples, eta, cost_threshold, k0, seed, sampler,
-    collision_resolution, time_limit
+    collision_resolution, refine, time_limit
         As in a problem file's ``planner:`` block (problems/README.md lists each with its
         default and constraints).
 
@@ -252,6 +253,12 @@ class PlannerConfig:
         "workspace diagonal (of `state_bounds` in the position coordinates); > 0",
         kind="`null` \\| number", commands=(SOLVE, BENCH), option_type=float,
         metavar="STEP")
+    refine: str = setting(
+        "none", None,
+        "`none` returns the planner's path as found; `shortcut` then replaces runs of its "
+        "segments by direct optimal connections between its own waypoints where they are "
+        "cheaper and pass the same collision (and control bound) checks (never costlier; "
+        "planning/shortcut.py)", kind="", commands=(SOLVE, BENCH), choices=REFINEMENTS)
     time_limit: float | None = setting(
         None, _time_limit,
         "planning budget in seconds: plan in batches of growing N on one growing sample set "

@@ -178,3 +178,19 @@ def test_planner_arena_database_holds_every_run_in_ompls_schema(tmp_path):
             assert best_cost == float(row["cost"])
     assert db.execute("SELECT COUNT(*) FROM progress").fetchone()[0] == 0
     db.close()
+
+
+def test_with_refine_each_row_records_the_planners_cost_and_the_shortcut_one(tmp_path):
+    raw, _ = run_bench(tmp_path / "raw", "--workers", "1")
+    short, _ = run_bench(tmp_path / "short", "--workers", "1", "--refine", "shortcut")
+    assert len(raw) == len(short)
+    for a, b in zip(raw, short, strict=True):
+        assert (a["variant"], a["N"], a["seed"]) == (b["variant"], b["N"], b["seed"])
+        assert a["success"] == b["success"]
+        if a["success"] == "True":
+            assert a["planner_cost"] == a["cost"] == b["planner_cost"]  # the same plans
+            assert float(b["cost"]) <= float(b["planner_cost"])
+    assert any(float(b["cost"]) < float(b["planner_cost"]) for b in short
+               if b["success"] == "True")
+    record = json.loads((tmp_path / "short" / "summary.json").read_text())
+    assert record["planner"]["refine"] == "shortcut"

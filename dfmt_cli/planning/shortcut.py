@@ -1,0 +1,141 @@
+"""Shortcutting a found path (the planner setting `refine: shortcut`): the cheapest path from
+the first to the last waypoint that uses only the path's own waypoints, in their order.
+
+The planner's path x₀, …, x_K joins samples whose connections all cost less than the
+threshold r. A direct connection π*[x_i, x_j] (j > i + 1) with the same steering (τ*, or the
+fixed τ) may cost less than the segments it replaces, since the samples between force the
+trajectory through states nobody chose. Every such connection that is cheaper than the part
+of the path it replaces is checked like a planner edge (state bounds, obstacles and control
+bounds, at the problem's collision resolution), and the cheapest chain of original segments
+and free shortcuts is a shortest path in the DAG of waypoints (dynamic programming in order).
+The original segments are in that DAG, so the result never costs more than the path; its
+segments are exact optimal connections, verified like any other (solver.verify), and
+`tests/planning/test_shortcut.py` checks the dynamic programme against every subsequence.
+Like OMPL's PathSimplifier::shortcutPath, but exhaustive over the waypoints and exact.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..dynamics.steering import Connections, steer
+from ..world.problem import Problem
+from .collision import CollisionChecker
+from .planners.plan import Plan
+from .threshold import max_threshold
+
+# Shortcuts span at most this many segments: a path of K segments tries at most K·SPAN pairs,
+# so the time stays bounded on long paths (the shipped problems' paths have 4–12 segments).
+SPAN = 32
+
+
+@dataclass(frozen=True)
+class Shortcut:
+    """The shortcut path: positions `keep` of the original path's waypoints, with the arrival
+    times and costs of the connections between consecutive kept ones."""
+
+    keep: NDArray  # increasing positions in the original path, first 0 and last K
+    tau: NDArray
+    cost: NDArray
+    cost_before: float
+    tried: int  # shortcuts steered
+    checked: int  # of those, cheaper than what they replace, so collision-checked
+    seconds: float
+
+    @property
+    def total(self) -> float:
+        return sum(self.cost.tolist(), 0.0)  # in path order, as the tree adds its costs
+
+    def record(self) -> dict[str, Any]:
+        """What trajectory.json records under `refinement`."""
+        return {"method": "shortcut", "cost_before": self.cost_before, "cost": self.total,
+                "segments_before": int(self.keep[-1]), "segments": int(self.keep.size - 1),
+                "kept_waypoints": self.keep.tolist(), "shortcuts_tried": self.tried,
+                "shortcuts_checked": self.checked, "seconds": round(self.seconds, 6)}
+
+
+def candidate_pairs(K: int, span: int = SPAN) -> tuple[NDArray, NDArray]:
+    """(i, j), 0 ≤ i, i + 2 ≤ j ≤ min(K, i + span): the shortcuts of a path of K segments."""
+    i, j = np.triu_indices(K + 1, 2)
+    keep = j - i <= span
+    return i[keep].astype(np.int64), j[keep].astype(np.int64)
+
+
+def cheapest_chain(K: int, seg_cost: NDArray, i: NDArray, j: NDArray, cost: NDArray,
+                   free: NDArray) -> NDArray:
+    """The positions of the cheapest chain 0 → K over the segments (k, k+1) (cost
+    seg_cost[k]) and the free shortcuts (i, j) (cost[·]); among equally cheap chains the one
+    whose last step leaves the earliest waypoint, recursively (deterministic)."""
+    best = np.full(K + 1, np.inf)
+    best[0] = 0.0
+    came = np.full(K + 1, -1, dtype=np.int64)
+    usable = np.flatnonzero(free)
+    into = [usable[j[usable] == b] for b in range(K + 1)]
+    for b in range(1, K + 1):
+        best[b], came[b] = best[b - 1] + seg_cost[b - 1], b - 1
+        for k in into[b]:  # ascending i: a tie keeps the earlier waypoint's step
+            value = best[i[k]] + cost[k]
+            if value < best[b] or (value == best[b] and i[k] < came[b]):
+                best[b], came[b] = value, i[k]
+    chain = [K]
+    while chain[-1] > 0:
+        chain.append(int(came[chain[-1]]))
+    return np.array(chain[::-1], dtype=np.int64)
+
+
+def shortcut(problem: Problem, states: NDArray, seg_tau: NDArray, seg_cost: NDArray) -> Shortcut:
+    """The cheapest chain of the path through `states` (K + 1, n), whose segments have the
+    arrival times `seg_tau` and costs `seg_cost` (module docstring)."""
+    t0 = time.perf_counter()
+    K = seg_cost.size
+    i, j = candidate_pairs(K)
+    cfg, system = problem.planner, problem.system
+    before = np.concatenate([[0.0], np.cumsum(seg_cost)])
+    replaced = before[j] - before[i]  # what each shortcut would replace
+    if i.size:
+        if cfg.connection == "fixed":
+            conns = steer(system, states[i], states[j], tau=cfg.tau)
+        else:  # τ* ≤ c*, and a shortcut costlier than the whole path is of no use
+            conns = steer(system, states[i], states[j],
+                          tau_max=min(float(before[-1]), max_threshold(system)))
+        worth = np.flatnonzero(conns.cost < replaced)
+    else:
+        conns = Connections(states[:0], states[:0], np.zeros(0), np.zeros(0))
+        worth = np.zeros(0, dtype=np.int64)
+    free = np.zeros(i.size, dtype=bool)
+    if worth.size:
+        checker = CollisionChecker(system, problem.bounds, problem.workspace,
+                                   problem.collision_resolution,
+                                   controls=problem.control_bounds)
+        free[worth] = checker.edges_free(Connections(conns.x0[worth], conns.x1[worth],
+                                                     conns.tau[worth], conns.cost[worth]))
+    keep = cheapest_chain(K, seg_cost, i, j, conns.cost, free)
+    tau, cost = np.empty(keep.size - 1), np.empty(keep.size - 1)
+    pair = {(int(a), int(b)): k for k, (a, b) in enumerate(zip(i, j, strict=True))}
+    for s, (a, b) in enumerate(itertools.pairwise(keep)):
+        if b == a + 1:
+            tau[s], cost[s] = seg_tau[a], seg_cost[a]
+        else:
+            k = pair[(int(a), int(b))]
+            tau[s], cost[s] = conns.tau[k], conns.cost[k]
+    return Shortcut(keep, tau, cost, float(seg_cost.sum()), int(i.size), int(worth.size),
+                    time.perf_counter() - t0)
+
+
+def refine(problem: Problem, nodes: NDArray, plan: Plan) -> tuple[Plan, Shortcut | None]:
+    """The plan to return under the problem's `refine` setting: the solved `plan` itself
+    (`none`), or its shortcut path (`shortcut`: path, edges and cost replaced; the search
+    tree kept), with what the shortcut did."""
+    if problem.planner.refine == "none" or not plan.solved:
+        return plan, None
+    found = shortcut(problem, nodes[plan.path], plan.edge_tau, plan.edge_cost)
+    if found.keep.size == plan.path.size:  # no shortcut pays: the plan as it was, bit for bit
+        return plan, found
+    return replace(plan, path=plan.path[found.keep], cost=found.total, edge_tau=found.tau,
+                   edge_cost=found.cost), found

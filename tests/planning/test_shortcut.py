@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dfmt_cli.formats.plot import title
 from dfmt_cli.formats.problem_yaml import load_problem
 from dfmt_cli.formats.trajectory_json import result_document
 from dfmt_cli.planning.anytime import anytime_solve, replay
@@ -93,6 +94,8 @@ def test_on_the_maze_the_shortcut_is_cheaper_a_subsequence_and_the_oracle_accept
     assert doc["refinement"]["cost"] == doc["cost"] == short.trajectory.cost
     assert doc["refinement"]["segments"] == len(doc["segments"]) == sc.keep.size - 1
     check_plan(doc, MAZE)  # dynamics, cost, bounds and walls by the independent oracle
+    assert f"the planner's path {raw.plan.cost:.4g}" in title(short, 500)
+    assert "shortcut" not in title(raw, 500)
 
 
 def test_under_control_bounds_and_fixed_tau_the_shortcut_keeps_the_rules():

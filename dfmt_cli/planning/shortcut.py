@@ -124,7 +124,7 @@ def shortcut(problem: Problem, states: NDArray, seg_tau: NDArray, seg_cost: NDAr
         else:
             k = pair[(int(a), int(b))]
             tau[s], cost[s] = conns.tau[k], conns.cost[k]
-    return Shortcut(keep, tau, cost, float(seg_cost.sum()), int(i.size), int(worth.size),
+    return Shortcut(keep, tau, cost, sum(seg_cost.tolist(), 0.0), int(i.size), int(worth.size),
                     time.perf_counter() - t0)
 
 

@@ -43,14 +43,14 @@ class Shortcut:
     keep: NDArray  # increasing positions in the original path, first 0 and last K
     tau: NDArray
     cost: NDArray
-    cost_before: float
+    cost_before: float  # the planner's path's, as its trajectory sums it (Trajectory.cost)
     tried: int  # shortcuts steered
     checked: int  # of those, cheaper than what they replace, so collision-checked
     seconds: float
 
     @property
     def total(self) -> float:
-        return sum(self.cost.tolist(), 0.0)  # in path order, as the tree adds its costs
+        return float(self.cost.sum())  # as the returned trajectory sums it (Trajectory.cost)
 
     def record(self) -> dict[str, Any]:
         """What trajectory.json records under `refinement`."""
@@ -116,15 +116,15 @@ def shortcut(problem: Problem, states: NDArray, seg_tau: NDArray, seg_cost: NDAr
         free[worth] = checker.edges_free(Connections(conns.x0[worth], conns.x1[worth],
                                                      conns.tau[worth], conns.cost[worth]))
     keep = cheapest_chain(K, seg_cost, i, j, conns.cost, free)
-    tau, cost = np.empty(keep.size - 1), np.empty(keep.size - 1)
+    tau, step_cost = np.empty(keep.size - 1), np.empty(keep.size - 1)
     pair = {(int(a), int(b)): k for k, (a, b) in enumerate(zip(i, j, strict=True))}
     for s, (a, b) in enumerate(itertools.pairwise(keep)):
         if b == a + 1:
-            tau[s], cost[s] = seg_tau[a], seg_cost[a]
+            tau[s], step_cost[s] = seg_tau[a], seg_cost[a]
         else:
             k = pair[(int(a), int(b))]
-            tau[s], cost[s] = conns.tau[k], conns.cost[k]
-    return Shortcut(keep, tau, cost, sum(seg_cost.tolist(), 0.0), int(i.size), int(worth.size),
+            tau[s], step_cost[s] = conns.tau[k], conns.cost[k]
+    return Shortcut(keep, tau, step_cost, float(seg_cost.sum()), int(i.size), int(worth.size),
                     time.perf_counter() - t0)
 
 

@@ -81,7 +81,7 @@ def test_on_the_maze_the_shortcut_is_cheaper_a_subsequence_and_the_oracle_accept
     short = solved(load_problem(MAZE).with_planner(samples=1000, refine="shortcut"))
     sc = short.refinement
     assert raw.refinement is None and sc is not None
-    assert sc.cost_before == raw.plan.cost
+    assert sc.cost_before == raw.trajectory.cost
     assert short.trajectory.cost < raw.trajectory.cost  # on this maze shortcuts pay
     assert short.plan.path.size < raw.plan.path.size
     assert np.array_equal(short.plan.path, raw.plan.path[sc.keep])

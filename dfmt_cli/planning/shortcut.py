@@ -95,19 +95,17 @@ def shortcut(problem: Problem, states: NDArray, seg_tau: NDArray, seg_cost: NDAr
     t0 = time.perf_counter()
     K = seg_cost.size
     i, j = candidate_pairs(K)
+    if not i.size:  # a single segment: nothing to skip
+        return Shortcut(np.arange(K + 1), seg_tau, seg_cost, float(seg_cost.sum()), 0, 0,
+                        time.perf_counter() - t0)
     cfg, system = problem.planner, problem.system
     before = np.concatenate([[0.0], np.cumsum(seg_cost)])
-    replaced = before[j] - before[i]  # what each shortcut would replace
-    if i.size:
-        if cfg.connection == "fixed":
-            conns = steer(system, states[i], states[j], tau=cfg.tau)
-        else:  # τ* ≤ c*, and a shortcut costlier than the whole path is of no use
-            conns = steer(system, states[i], states[j],
-                          tau_max=min(float(before[-1]), max_threshold(system)))
-        worth = np.flatnonzero(conns.cost < replaced)
-    else:
-        conns = Connections(states[:0], states[:0], np.zeros(0), np.zeros(0))
-        worth = np.zeros(0, dtype=np.int64)
+    if cfg.connection == "fixed":
+        conns = steer(system, states[i], states[j], tau=cfg.tau)
+    else:  # τ* ≤ c*, and a shortcut costlier than the whole path is of no use
+        conns = steer(system, states[i], states[j],
+                      tau_max=min(float(before[-1]), max_threshold(system)))
+    worth = np.flatnonzero(conns.cost < before[j] - before[i])  # cheaper than what it skips
     free = np.zeros(i.size, dtype=bool)
     if worth.size:
         checker = CollisionChecker(system, problem.bounds, problem.workspace,

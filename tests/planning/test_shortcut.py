@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ from dfmt_cli.formats.plot import title
 from dfmt_cli.formats.problem_yaml import load_problem
 from dfmt_cli.formats.trajectory_json import result_document
 from dfmt_cli.planning.anytime import anytime_solve, replay
-from dfmt_cli.planning.shortcut import SPAN, candidate_pairs, cheapest_chain
+from dfmt_cli.planning.shortcut import SPAN, candidate_pairs, cheapest_chain, refine, shortcut
 from dfmt_cli.planning.solver import solve
 
 from ..oracles import check_plan
@@ -112,6 +113,7 @@ def test_where_no_shortcut_is_free_the_plan_is_returned_bit_for_bit():
     raw = solved(load_problem(CW).with_planner(samples=1000))
     short = solved(load_problem(CW).with_planner(samples=1000, refine="shortcut"))
     assert short.refinement.keep.size == raw.plan.path.size  # the keep-out zone refuses all
+    assert refine(short.problem, raw.roadmap.nodes, raw.plan)[0] is raw.plan  # not a re-sum
     assert short.plan.cost == raw.plan.cost
     assert np.array_equal(short.trajectory.waypoints, raw.trajectory.waypoints)
 
@@ -136,3 +138,42 @@ def test_for_a_general_system_the_shortcut_uses_the_global_tau_star_and_the_orac
     short = solved(load_problem(saddle).with_planner(refine="shortcut"))
     assert short.trajectory.cost < raw.trajectory.cost
     check_plan(json.loads(json.dumps(result_document(short))), saddle)
+
+
+def test_a_one_segment_path_has_nothing_to_skip():
+    problem = load_problem(MAZE)
+    states = np.array([problem.start, problem.start + 0.01])
+    sc = shortcut(problem, states, np.array([0.3]), np.array([0.5]))
+    assert np.array_equal(sc.keep, [0, 1]) and sc.total == 0.5 and sc.tried == 0
+
+
+def test_from_the_command_line_the_shortcut_is_reported_recorded_and_optimal(tmp_path):
+    from typer.testing import CliRunner
+
+    from dfmt_cli import tau_star
+    from dfmt_cli.cli import app
+
+    runner = CliRunner()
+    args = ["solve", str(MAZE), "--samples", "1000", "--refine", "shortcut", "--no-plot"]
+    shown = runner.invoke(app, [*args, "--out", str(tmp_path / "a")], catch_exceptions=False)
+    assert shown.exit_code == 0, shown.output
+    line = re.search(r"^shortcut +(\S+) → (\S+) \(", shown.output, re.M)
+    assert line, shown.output
+    res = runner.invoke(app, [*args, "--out", str(tmp_path / "b"), "--json"],
+                        catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    record = json.loads(res.output)
+    doc = json.loads((tmp_path / "b" / "trajectory.json").read_text())
+    assert record["refinement"] == doc["refinement"]
+    assert record["cost"] == pytest.approx(doc["cost"], rel=1e-12)
+    assert doc["refinement"]["cost"] < doc["refinement"]["cost_before"]
+    assert line.groups() == (f"{doc['refinement']['cost_before']:.6g}",
+                             f"{doc['refinement']['cost']:.6g}")
+    assert doc["timing"]["refinement"] >= 0
+    check_plan(doc, MAZE)
+    # every segment, shortcut or not, is the optimal connection of its two waypoints
+    problem = load_problem(MAZE)
+    wp = np.array(doc["waypoints"])
+    seg_cost = np.array([g["cost"] for g in doc["segments"]])
+    _, c_star = tau_star(problem.system, wp[:-1], wp[1:], doc["cost"])
+    assert np.allclose(seg_cost, c_star, rtol=1e-9)

@@ -179,12 +179,13 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
         table.add_row("verified", f"{'collision-free' if v.collision_free else '[red]COLLISION[/]'}"
                                   f" at resolution {v.resolution:.3g}{within}")
         table.add_row("controls", escape(_control_ranges(result.problem, v)))
-        sc = result.refinement
-        if sc is not None:
-            table.add_row("shortcut", f"{sc.cost_before:.6g} → {sc.total:.6g} "
-                                      f"({100 * (sc.total / sc.cost_before - 1):+.2f}%): "
-                                      f"{sc.keep[-1]} → {sc.keep.size - 1} segments, "
-                                      f"{sc.checked} of {sc.tried} shortcuts checked")
+        if (ref := result.refinement) is not None:
+            d = ref.descent
+            table.add_row(ref.method, f"{ref.cost_before:.6g} → {ref.total:.6g} "
+                          f"({100 * (ref.total / ref.cost_before - 1):+.2f}%): "
+                          + (f"{ref.moved} waypoints moved in {d.sweeps} sweeps, " if d else "")
+                          + f"{ref.segments_before} → {ref.keep.size - 1} segments, "
+                          f"{ref.shortcut.checked} of {ref.shortcut.tried} shortcuts checked")
     else:
         table.add_row("status", f"[red]failed[/]: no path found ({escape(plan.reason)})")
         c = result.closest

@@ -51,7 +51,7 @@ PHASES = ("sampling", "cost_threshold", "neighbours", "cache_load", "collision_c
 # termination: bdfmt's setting (blank for the other planners); collision_edges_checked counts
 # the edges CollisionFree rolled out, look-ahead guesses included (collision_checks: those the
 # search asked about); planner_cost is the cost of the path the planner found, before
-# `refine: shortcut` (the same as cost without it)
+# `refine: shortcut` or `optimize` (the same as cost without it)
 RUN_COLUMNS = ["variant", "algorithm", "termination", "connection", "cache", "N", "run", "seed",
                "samples_used", "cost_threshold", "cost_threshold_mode", "success", "cost",
                "planner_cost", "duration", "control_energy", "time_total",

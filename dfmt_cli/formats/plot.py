@@ -72,7 +72,8 @@ def title(result: SolveResult, width: int) -> str:
     status = (f"cost {result.plan.cost:.4g}" if result.solved
               else f"FAILED: no path found ({result.plan.reason})")
     if result.solved and result.refinement is not None:
-        status += f" (shortcut; the planner's path {result.refinement.cost_before:.4g})"
+        status += (f" ({result.refinement.method}; the planner's path "
+                   f"{result.refinement.cost_before:.4g})")
     text = (f"{p.name}: {variant_label(cfg.algorithm, cfg.connection, cfg.tau)}, "
             f"N = {result.counts['samples']}, "
             f"{result.roadmap.threshold.describe().split(' (')[0]}, {status}. "

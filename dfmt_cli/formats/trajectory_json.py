@@ -93,7 +93,7 @@ def result_document(result: SolveResult) -> dict[str, Any]:
             doc["verification"] = {"resolution": v.resolution, "collision_free": v.collision_free,
                                    "endpoint_error": v.endpoints_error}
             doc["controls"]["within_bounds"] = v.within_control_bounds
-    if result.refinement is not None:  # refine: shortcut (README, "Outputs")
+    if result.refinement is not None:  # refine: shortcut | optimize (README, "Outputs")
         doc["refinement"] = result.refinement.record()
     if result.anytime is not None:  # a time-limited solve: its batches (README, "Outputs")
         doc["anytime"] = result.anytime.record()

@@ -36,8 +36,8 @@ from .incremental import CacheSamples, GrowingRoadmap, StreamSamples
 from .neighbours import PairSet
 from .planners import PLANNERS, variant_label
 from .planners.plan import Tree, failed
+from .refinement import refine, waypoints
 from .roadmap import Roadmap
-from .shortcut import refine
 from .threshold import CostThreshold
 from .tuning import PROBE_SAMPLES, Observation, degree_threshold, rule_for
 
@@ -328,16 +328,16 @@ class _Run:
         self.timing["collision_checks"] = self.timing.get("collision_checks", 0.0) + collision
         t = self._phase("search", t + collision)
         trajectory = verification = refinement = None
-        if plan.solved:  # its shortcut (refine) is what would be returned
+        if plan.solved:  # its refinement is what would be returned
             recheck_segments(problem, roadmap, plan)
-            plan, refinement = refine(problem, roadmap.nodes, plan)
+            plan, refinement = refine(problem, roadmap.nodes, plan, poll=self.deadline.check)
             if refinement is not None:  # its seconds are the refinement's, not verification's
                 self.timing["refinement"] = self.timing.get("refinement", 0.0) + \
                     refinement.seconds
                 t += refinement.seconds
         if plan.solved and plan.cost < self.best.cost:  # the others are never returned
-            trajectory = Trajectory(problem.system, roadmap.nodes[plan.path], plan.edge_tau,
-                                    plan.edge_cost)
+            trajectory = Trajectory(problem.system, waypoints(roadmap.nodes, plan, refinement),
+                                    plan.edge_tau, plan.edge_cost)
             verification = verify(problem, trajectory,
                                   problem.collision_resolution / VERIFY_FACTOR)
         self._phase("verification", t)

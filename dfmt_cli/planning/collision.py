@@ -41,6 +41,9 @@ from ..dynamics.trajectory import (
 from ..world.problem import ControlBounds, StateBounds, Workspace
 
 _INITIAL_STEPS = 16
+# the returned trajectory is re-checked at a 10× finer resolution (solver.verify), and the
+# waypoints `refine: optimize` moves are checked at that resolution too (planning/refinement.py)
+VERIFY_FACTOR = 10
 _MAX_REFINEMENTS = 6
 
 

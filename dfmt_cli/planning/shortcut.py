@@ -1,5 +1,6 @@
-"""Shortcutting a found path (the planner setting `refine: shortcut`): the cheapest path from
-the first to the last waypoint that uses only the path's own waypoints, in their order.
+"""Shortcutting a path (the planner setting `refine: shortcut`, and the last step of `optimize`):
+the cheapest path from the first to the last waypoint that uses only the path's own waypoints,
+in their order.
 
 The planner's path x₀, …, x_K joins samples whose connections all cost less than the
 threshold r. A direct connection π*[x_i, x_j] (j > i + 1) with the same steering (τ*, or the
@@ -18,8 +19,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass, replace
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,7 +27,6 @@ from numpy.typing import NDArray
 from ..dynamics.steering import Connections, steer
 from ..world.problem import Problem
 from .collision import CollisionChecker
-from .planners.plan import Plan
 from .threshold import max_threshold
 
 # Shortcuts span at most this many segments: a path of K segments tries at most K·SPAN pairs,
@@ -51,13 +50,6 @@ class Shortcut:
     @property
     def total(self) -> float:
         return float(self.cost.sum())  # as the returned trajectory sums it (Trajectory.cost)
-
-    def record(self) -> dict[str, Any]:
-        """What trajectory.json records under `refinement`."""
-        return {"method": "shortcut", "cost_before": self.cost_before, "cost": self.total,
-                "segments_before": int(self.keep[-1]), "segments": int(self.keep.size - 1),
-                "kept_waypoints": self.keep.tolist(), "shortcuts_tried": self.tried,
-                "shortcuts_checked": self.checked, "seconds": round(self.seconds, 6)}
 
 
 def candidate_pairs(K: int, span: int = SPAN) -> tuple[NDArray, NDArray]:
@@ -89,9 +81,11 @@ def cheapest_chain(K: int, seg_cost: NDArray, i: NDArray, j: NDArray, cost: NDAr
     return np.array(chain[::-1], dtype=np.int64)
 
 
-def shortcut(problem: Problem, states: NDArray, seg_tau: NDArray, seg_cost: NDArray) -> Shortcut:
+def shortcut(problem: Problem, states: NDArray, seg_tau: NDArray, seg_cost: NDArray,
+             checker: CollisionChecker | None = None) -> Shortcut:
     """The cheapest chain of the path through `states` (K + 1, n), whose segments have the
-    arrival times `seg_tau` and costs `seg_cost` (module docstring)."""
+    arrival times `seg_tau` and costs `seg_cost` (module docstring); shortcuts are checked by
+    `checker` (default: the planner's checks at the problem's collision resolution)."""
     t0 = time.perf_counter()
     K = seg_cost.size
     i, j = candidate_pairs(K)
@@ -108,9 +102,10 @@ def shortcut(problem: Problem, states: NDArray, seg_tau: NDArray, seg_cost: NDAr
     worth = np.flatnonzero(conns.cost < before[j] - before[i])  # cheaper than what it skips
     free = np.zeros(i.size, dtype=bool)
     if worth.size:
-        checker = CollisionChecker(system, problem.bounds, problem.workspace,
-                                   problem.collision_resolution,
-                                   controls=problem.control_bounds)
+        if checker is None:
+            checker = CollisionChecker(system, problem.bounds, problem.workspace,
+                                       problem.collision_resolution,
+                                       controls=problem.control_bounds)
         free[worth] = checker.edges_free(Connections(conns.x0[worth], conns.x1[worth],
                                                      conns.tau[worth], conns.cost[worth]))
     keep = cheapest_chain(K, seg_cost, i, j, conns.cost, free)
@@ -124,16 +119,3 @@ def shortcut(problem: Problem, states: NDArray, seg_tau: NDArray, seg_cost: NDAr
             tau[s], step_cost[s] = conns.tau[k], conns.cost[k]
     return Shortcut(keep, tau, step_cost, float(seg_cost.sum()), int(i.size), int(worth.size),
                     time.perf_counter() - t0)
-
-
-def refine(problem: Problem, nodes: NDArray, plan: Plan) -> tuple[Plan, Shortcut | None]:
-    """The plan to return under the problem's `refine` setting: the solved `plan` itself
-    (`none`), or its shortcut path (`shortcut`: path, edges and cost replaced; the search
-    tree kept), with what the shortcut did."""
-    if problem.planner.refine == "none" or not plan.solved:
-        return plan, None
-    found = shortcut(problem, nodes[plan.path], plan.edge_tau, plan.edge_cost)
-    if found.keep.size == plan.path.size:  # no shortcut pays: the plan as it was, bit for bit
-        return plan, found
-    return replace(plan, path=plan.path[found.keep], cost=found.total, edge_tau=found.tau,
-                   edge_cost=found.cost), found

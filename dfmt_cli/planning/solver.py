@@ -22,13 +22,12 @@ from ..world.settings import PlannerConfig
 from .batches import AnytimeRun, Batch
 from .budget import check_resolution
 from .cache import NeighbourCache
-from .collision import CollisionChecker
+from .collision import VERIFY_FACTOR, CollisionChecker
 from .deadline import settle
 from .planners import PLANNERS, Plan, variant_label
+from .refinement import Refinement, refine, waypoints
 from .roadmap import Roadmap, build_roadmap, roadmap_from_cache
-from .shortcut import Shortcut, refine
 
-VERIFY_FACTOR = 10  # the final trajectory is re-checked at a 10× finer resolution
 # A returned segment's cost must agree with the steering core's to this relative tolerance
 # (per-pair kernels give the same bits in any batch; a true edge agrees far closer).
 SEGMENT_RTOL = 1e-9
@@ -108,9 +107,9 @@ class SolveResult:
     closest: Closest | None = None
     # with a time limit: the batches, which one was returned, why planning stopped
     anytime: AnytimeRun | None = None
-    # with `refine: shortcut`: what the shortcut did to the found path (the plan holds the
-    # refined path)
-    refinement: Shortcut | None = None
+    # with `refine: shortcut` or `optimize`: what it did to the found path (the plan and the
+    # trajectory hold the refined path)
+    refinement: Refinement | None = None
 
     @property
     def history(self) -> tuple[Batch, ...]:
@@ -289,7 +288,8 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
         t0 = time.perf_counter()
         recheck_segments(problem, roadmap, plan)
         plan, refinement = refine(problem, nodes, plan)
-        trajectory = Trajectory(problem.system, nodes[plan.path], plan.edge_tau, plan.edge_cost)
+        trajectory = Trajectory(problem.system, waypoints(nodes, plan, refinement),
+                                plan.edge_tau, plan.edge_cost)
         verification = verify(problem, trajectory, problem.collision_resolution / VERIFY_FACTOR)
         timing["verification"] = time.perf_counter() - t0
         if refinement is not None:

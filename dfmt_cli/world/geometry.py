@@ -101,6 +101,18 @@ class Polygon:
 Obstacle = Box | Ball | Polygon
 
 
+def inflated(obstacle: Obstacle, margin: float) -> Obstacle:
+    """A closed set containing every point within `margin` of `obstacle`: a box grown by the
+    margin on every side, a ball's radius grown by it, a polygon offset outwards with mitred
+    corners (the mitre, or its clip at 5 margins, lies outside the round offset)."""
+    if isinstance(obstacle, Box):
+        return Box(obstacle.lower - margin, obstacle.upper + margin)
+    if isinstance(obstacle, Ball):
+        return Ball(obstacle.center, obstacle.radius + margin)
+    grown = obstacle.shape.buffer(margin, join_style="mitre", mitre_limit=5.0)
+    return Polygon(np.asarray(grown.exterior.coords)[:-1])
+
+
 def _boxes(obstacles: tuple[Obstacle, ...]) -> tuple[NDArray, NDArray]:
     boxes = [o for o in obstacles if isinstance(o, Box)]
     d = obstacles[0].dim if obstacles else 0

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..dynamics.system import System
 from ..errors import DfmtError
 from ..values import as_list, check_keys, frozen, integer, kind, positive, vector
-from .geometry import Ball, Box, Obstacle, ObstacleSet, Polygon
+from .geometry import Ball, Box, Obstacle, ObstacleSet, Polygon, inflated
 from .regions import BallGoal, BoxGoal, ControlBounds, Goal, StateBounds
 from .settings import PlannerConfig, planner_from_mapping
 
@@ -159,6 +159,11 @@ class Workspace:
     def positions(self, states: NDArray) -> NDArray:
         """The position coordinates of states (…, n) → (…, d)."""
         return states[..., self.position_key]
+
+    def inflated(self, margin: float) -> Workspace:
+        """The same workspace with every obstacle grown by `margin` (geometry.inflated)."""
+        return Workspace(self.position_indices,
+                         tuple(inflated(o, margin) for o in self.obstacles))
 
     def in_collision(self, states: ArrayLike) -> NDArray:
         """Whether each state's position lies in (or touches) an obstacle."""

@@ -24,7 +24,7 @@ ALGORITHMS = ("dfmt", "dprm", "bdfmt")
 TERMINATIONS = ("best", "first")  # when bdfmt stops
 CONNECTIONS = ("optimal", "fixed")
 SAMPLERS = ("uniform", "halton")
-REFINEMENTS = ("none", "shortcut")  # what happens to a found path before it is returned
+REFINEMENTS = ("none", "shortcut", "optimize")  # what happens to a found path before it is returned
 SOLVE, CACHE, BENCH = "solve", "cache build", "bench"
 
 
@@ -258,7 +258,10 @@ class PlannerConfig:
         "`none` returns the planner's path as found; `shortcut` then replaces runs of its "
         "segments by direct optimal connections between its own waypoints where they are "
         "cheaper and pass the same collision (and control bound) checks (never costlier; "
-        "planning/shortcut.py)", kind="", commands=(SOLVE, BENCH), choices=REFINEMENTS)
+        "planning/shortcut.py); `optimize` first moves the path's interior waypoints off the "
+        "samples by a feasible descent on the path's cost, checked at the verification's "
+        "10× finer resolution, then shortcuts the result (planning/descent.py)", kind="",
+        commands=(SOLVE, BENCH), choices=REFINEMENTS)
     time_limit: float | None = setting(
         None, _time_limit,
         "planning budget in seconds: plan in batches of growing N on one growing sample set "

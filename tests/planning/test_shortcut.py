@@ -17,7 +17,8 @@ from dfmt_cli.formats.plot import title
 from dfmt_cli.formats.problem_yaml import load_problem
 from dfmt_cli.formats.trajectory_json import result_document
 from dfmt_cli.planning.anytime import anytime_solve, replay
-from dfmt_cli.planning.shortcut import SPAN, candidate_pairs, cheapest_chain, refine, shortcut
+from dfmt_cli.planning.refinement import refine
+from dfmt_cli.planning.shortcut import SPAN, candidate_pairs, cheapest_chain, shortcut
 from dfmt_cli.planning.solver import solve
 
 from ..oracles import check_plan

@@ -7,10 +7,12 @@
   connections against obstacles, where any check's slack would be found and used, so its
   candidates (and the shortcuts after it) are checked at the verification's resolution (the
   problem's / VERIFY_FACTOR) against obstacles grown by `CLEARANCE` of the workspace diagonal:
-  the returned path keeps that clearance, which no sampling of the trajectory can miss.
+  the returned path keeps that clearance, far more than the chords between a check's samples
+  can stray from the trajectory, so a denser check (`dfmt verify`, the tests' oracle) finds no
+  contact that this one missed (tests/planning/test_descent.py measures it).
 
-Both only ever lower the cost, keep the start and the last waypoint (in the goal region), and
-return exact optimal connections between their waypoints; the search tree is kept as found.
+Both only ever lower the cost, keep the start, end in the goal region, and return exact optimal
+connections between their waypoints; the search tree is kept as found.
 """
 
 from __future__ import annotations

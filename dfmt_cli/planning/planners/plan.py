@@ -94,7 +94,9 @@ class Plan:
 
     status: str  # "solved" | "failed"
     reason: str  # why it failed ("" when solved)
-    path: NDArray  # node indices from the start to the goal node (empty when failed)
+    # node indices from the start to the goal node (empty when failed); after `refine:
+    # optimize`, of the samples the returned waypoints moved from (planning/refinement.py)
+    path: NDArray
     cost: float  # Σ of edge costs along the path (inf when failed)
     edge_tau: NDArray  # per path edge
     edge_cost: NDArray  # per path edge

@@ -35,13 +35,11 @@ CLEARANCE = 1e-5  # of the workspace diagonal: what `optimize` keeps from every 
 
 @dataclass(frozen=True)
 class Refinement:
-    """The refined path (`states`, with its connections' arrival times and costs) and what
-    each step did."""
+    """The refined path (`states`; its connections are the shortcut's) and what each step
+    did."""
 
     method: str  # "shortcut" | "optimize"
     states: NDArray  # the returned path's waypoints (k + 1, n)
-    tau: NDArray
-    cost: NDArray
     cost_before: float  # the planner's path's, as its trajectory sums it (Trajectory.cost)
     segments_before: int
     shortcut: Shortcut
@@ -50,7 +48,7 @@ class Refinement:
 
     @property
     def total(self) -> float:
-        return float(self.cost.sum())  # as the returned trajectory sums it (Trajectory.cost)
+        return self.shortcut.total  # as the returned trajectory sums it (Trajectory.cost)
 
     @property
     def seconds(self) -> float:
@@ -102,8 +100,8 @@ def refine(problem: Problem, nodes: NDArray, plan: Plan,
     found = shortcut(problem, states, tau, cost, checker)
     kept = states[found.keep]
     moved = int(np.count_nonzero(np.any(kept != nodes[plan.path[found.keep]], axis=1)))
-    refined = Refinement(method, kept, found.tau, found.cost, float(plan.edge_cost.sum()),
-                         int(plan.path.size - 1), found, descent, moved)
+    refined = Refinement(method, kept, float(plan.edge_cost.sum()), int(plan.path.size - 1),
+                         found, descent, moved)
     if found.keep.size == plan.path.size and (descent is None or descent.moves == 0):
         return plan, refined  # nothing paid: the plan as it was, bit for bit
     return replace(plan, path=plan.path[found.keep], cost=refined.total, edge_tau=found.tau,

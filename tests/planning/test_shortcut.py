@@ -148,24 +148,33 @@ def test_a_one_segment_path_has_nothing_to_skip():
     assert np.array_equal(sc.keep, [0, 1]) and sc.total == 0.5 and sc.tried == 0
 
 
-def test_from_the_command_line_the_shortcut_is_reported_recorded_and_optimal(tmp_path):
+def refined_from_the_command_line(tmp_path, method):
+    """`dfmt solve` on the maze with `--refine METHOD`, once shown and once with `--json`: the
+    summary's text, the `--json` record and trajectory.json (the record's refinement checked
+    against the file's)."""
     from typer.testing import CliRunner
 
-    from dfmt_cli import tau_star
     from dfmt_cli.cli import app
 
     runner = CliRunner()
-    args = ["solve", str(MAZE), "--samples", "1000", "--refine", "shortcut", "--no-plot"]
+    args = ["solve", str(MAZE), "--samples", "1000", "--refine", method, "--no-plot"]
     shown = runner.invoke(app, [*args, "--out", str(tmp_path / "a")], catch_exceptions=False)
     assert shown.exit_code == 0, shown.output
-    line = re.search(r"^shortcut +(\S+) → (\S+) \(", shown.output, re.M)
-    assert line, shown.output
     res = runner.invoke(app, [*args, "--out", str(tmp_path / "b"), "--json"],
                         catch_exceptions=False)
     assert res.exit_code == 0, res.output
     record = json.loads(res.output)
     doc = json.loads((tmp_path / "b" / "trajectory.json").read_text())
     assert record["refinement"] == doc["refinement"]
+    return shown.output, record, doc
+
+
+def test_from_the_command_line_the_shortcut_is_reported_recorded_and_optimal(tmp_path):
+    from dfmt_cli import tau_star
+
+    output, record, doc = refined_from_the_command_line(tmp_path, "shortcut")
+    line = re.search(r"^shortcut +(\S+) → (\S+) \(", output, re.M)
+    assert line, output
     assert record["cost"] == pytest.approx(doc["cost"], rel=1e-12)
     assert doc["refinement"]["cost"] < doc["refinement"]["cost_before"]
     assert line.groups() == (f"{doc['refinement']['cost_before']:.6g}",

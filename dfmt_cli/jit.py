@@ -13,6 +13,13 @@ The directory is `$DFMT_KERNEL_CACHE`, else `$NUMBA_CACHE_DIR/dfmt-<hash>`, else
 Importing this module imports numba (about 0.2 s); modules with kernels are therefore
 imported lazily, where a kernel is first needed, so a command that compiles nothing does not
 pay for it.
+
+numba's first dispatch in a process loads its implementation registries, and one of them
+imports scipy.linalg only to learn whether np.dot and friends could use its BLAS (0.15–0.2 s
+of every command here: scipy.linalg brings its array-API layer, which touches all of numpy).
+No kernel here calls BLAS, so importing this module pays that first dispatch (`warm_up`)
+with scipy.linalg held out (`_without_scipy_linalg`); BLAS-using code compiled later still
+imports it, when it needs it (tests/test_jit.py).
 """
 
 from __future__ import annotations
@@ -21,6 +28,9 @@ import hashlib
 import os
 import re
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -80,7 +90,26 @@ def _one(x: float) -> float:
     return x + 1.0
 
 
+@contextmanager
+def _without_scipy_linalg() -> Iterator[None]:
+    """Within the block, `import scipy.linalg` fails as if it were not installed, unless it is
+    imported already or another thread could be importing it (module docstring)."""
+    if "scipy.linalg" in sys.modules or threading.active_count() > 1:
+        yield
+        return
+    sys.modules["scipy.linalg"] = None  # type: ignore[assignment]  # the import system's "absent"
+    try:
+        yield
+    finally:
+        if sys.modules.get("scipy.linalg", 0) is None:
+            del sys.modules["scipy.linalg"]
+
+
 def warm_up() -> None:
     """Pay numba's one-time start-up (its typing and target contexts, ~0.2–0.4 s per
     process) now, so that the command can report it apart from the planner's phases."""
-    _one(1.0)
+    with _without_scipy_linalg():
+        _one(1.0)
+
+
+warm_up()  # here, so that no kernel's first call pays for scipy.linalg (module docstring)

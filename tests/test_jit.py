@@ -69,3 +69,32 @@ def test_compiled_kernels_are_cached_there_and_child_processes_share_it(tmp_path
                            check=True, env={**env, "NUMBA_CACHE_DIR": numba_dir,
                                             "DFMT_KERNEL_CACHE": inherited})
     assert Path(json.loads(child.stdout)[0]) == expected
+
+
+def _run(code: str) -> list[str]:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True).stdout.split()
+
+
+def test_numbas_start_up_leaves_scipy_linalg_out_and_blas_still_compiles_later():
+    # importing dfmt_cli.jit pays numba's first dispatch without scipy.linalg (0.15-0.2 s)
+    assert _run("import sys, dfmt_cli.jit; print('scipy.linalg' in sys.modules)") == ["False"]
+    # ... and nothing is lost: a BLAS kernel compiled afterwards imports it and is right, and
+    # scipy.linalg itself imports and works
+    assert _run("import numpy as np, numba, dfmt_cli.jit\n"
+                "dot = numba.njit(lambda a, b: np.dot(a, b))\n"
+                "a, b = np.arange(6.0).reshape(2, 3), np.arange(3.0)\n"
+                "print(np.array_equal(dot(a, b), a @ b))\n"
+                "from scipy.linalg import expm\n"
+                "print(expm(np.zeros((2, 2)))[1, 1])") == ["True", "1.0"]
+
+
+def test_scipy_linalg_is_held_out_only_where_no_other_thread_could_be_importing_it():
+    # with a second thread alive the start-up is numba's own, which does import scipy.linalg
+    # (were it not to, the hold-out above would be dead code)
+    assert _run("import sys, threading\n"
+                "done = threading.Event()\n"
+                "threading.Thread(target=done.wait).start()\n"
+                "import dfmt_cli.jit\n"
+                "print('scipy.linalg' in sys.modules)\n"
+                "done.set()") == ["True"]

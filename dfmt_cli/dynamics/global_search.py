@@ -285,10 +285,10 @@ def global_tau_star_under(system: System, X0: NDArray, X1: NDArray, src: NDArray
     table = cached_tau_table(system, lo, r)
     if images is None:
         images = near_target_images(system, X1, r)
-    taus, _, G_s, Phi_s, k_s, V, As, Qs, cs, A, c, W0, below, below_tail = layout
+    taus, _, *refinement = layout
     search_under(X0, X1, src, dst, float(r), images, np.ascontiguousarray(table.M),
-                 np.ascontiguousarray(table.b), taus, G_s, Phi_s, k_s, V, As, Qs, cs, A, c, W0,
-                 below, below_tail, r * _SMALLEST, tau, cost, lower)
+                 np.ascontiguousarray(table.b), taus, *refinement, r * _SMALLEST, tau, cost,
+                 lower)
     sub = np.flatnonzero(lower)
     if sub.size:
         t_sub, c_sub = _compiled_level(system, X0, X1, src[sub], dst[sub], taus[1],
@@ -301,9 +301,13 @@ def global_tau_star_under(system: System, X0: NDArray, X1: NDArray, src: NDArray
 
 @lru_cache(maxsize=32)
 def _kernel_layout(system: System, tau_lo: float, tau_hi: float) -> tuple:
-    """The arrays `search_pairs` takes for the table of [tau_lo, tau_hi], built once."""
+    """The arrays `search_pairs` takes for the table of [tau_lo, tau_hi], built once: among
+    them G̃'s series by grid point with only the lower triangles, and where those sit
+    (refine_jit._evaluate)."""
     table = cached_tau_table(system, tau_lo, tau_hi)
     n = table.W.shape[1]
+    rows, cols = np.tril_indices(n)
+    G_packed = table.G_series[:, :, rows, cols].transpose(1, 0, 2)  # (K, T+1, m)
     S = np.concatenate([table.W.transpose(2, 1, 0), -table.M.transpose(2, 1, 0),
                         -table.b.T[None]])  # S[j, i, k]: (2n+1, n, K)
     st = system.staircase
@@ -322,9 +326,12 @@ def _kernel_layout(system: System, tau_lo: float, tau_hi: float) -> tuple:
         a = system.A_norm * h
         tail = (a ** (terms + 1) * h * math.exp(a) / math.factorial(terms + 2)
                 * np.linalg.norm(W0, 2))
-    arrays = (table.taus, S, table.G_series, table.Phi_series, table.k_series, st.V, st.A,
-              st.Q, st.c, system.A, system.c, W0, below)
-    return (*(np.ascontiguousarray(a, dtype=float) for a in arrays), float(tail))
+    def floats(*arrays: NDArray) -> list[NDArray]:
+        return [np.ascontiguousarray(a, dtype=float) for a in arrays]
+
+    return (*floats(table.taus, S, G_packed), rows.astype(np.int64), cols.astype(np.int64),
+            *floats(table.Phi_series, table.k_series, st.V, st.A, st.Q, st.c, system.A,
+                    system.c, W0, below), float(tail))
 
 
 def global_tau_star_numpy(system: System, x0: NDArray, x1: NDArray,

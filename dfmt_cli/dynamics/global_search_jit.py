@@ -65,14 +65,19 @@ def _bound_from_reach(x0: NDArray, x1: NDArray, W0: NDArray, reach: float) -> fl
 
 @kernel
 def _basins(C: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray, As: NDArray,
-            Qs: NDArray, cs: NDArray, G_series: NDArray, Phi_series: NDArray,
-            k_series: NDArray, x0s: NDArray, x1s: NDArray, wv: NDArray, Y: NDArray,
-            Gp: NDArray, work: NDArray) -> tuple[float, float]:
+            Qs: NDArray, cs: NDArray, G_packed: NDArray, rows: NDArray, cols: NDArray,
+            Phi_series: NDArray, k_series: NDArray, x0s: NDArray, x1s: NDArray, wv: NDArray,
+            Ys: NDArray, y_source: NDArray, source: int, work: NDArray) -> tuple[float, float]:
     """Every local minimum of the grid costs C refined (global_search._search's basins): the
-    lowest (τ, c), ties to the shorter time."""
+    lowest (τ, c), ties to the shorter time.
+
+    G_packed (K, T+1, m): G̃'s series by grid point, lower triangles packed (refine_jit).
+    Ys (K, T+1, n): the Taylor coefficients of x̄ around each grid point, valid where
+    y_source equals `source` (the index of x0): pairs from one source share them.
+    """
     n = x0.size
     K = taus.size
-    T1 = G_series.shape[0]
+    T1 = G_packed.shape[1]
     for i in range(n):  # staircase coordinates x̃ = Vᵀx and w = Ãx̃₁ + c̃, for every basin
         a0 = 0.0
         a1 = 0.0
@@ -94,14 +99,17 @@ def _basins(C: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray, As:
         c_hi = C[a + 1] if a < K - 1 else math.inf
         if not (c_lo >= ca and c_hi >= ca and ca < math.inf):
             continue
-        for p in range(T1):  # Y_p = Φ_p x̃₀ + k_p: the Taylor coefficients of x̄
-            for i in range(n):
-                acc = 0.0
-                for j in range(n):
-                    acc += x0s[j] * Phi_series[p, a, i, j]
-                    Gp[p, i, j] = G_series[p, a, i, j]
-                Y[p, i] = acc + k_series[p, a, i]
-        t_g, c_g = refine(taus, a, c_lo, ca, c_hi, Gp, Y, x1s, wv, Qs, work)
+        Y = Ys[a]
+        if y_source[a] != source:
+            for p in range(T1):  # Y_p = Φ_p x̃₀ + k_p: the Taylor coefficients of x̄
+                for i in range(n):
+                    acc = 0.0
+                    for j in range(n):
+                        acc += x0s[j] * Phi_series[p, a, i, j]
+                    Y[p, i] = acc + k_series[p, a, i]
+            y_source[a] = source
+        t_g, c_g = refine(taus, a, c_lo, ca, c_hi, G_packed[a], rows, cols, Y, x1s, wv, Qs,
+                          work)
         if c_g < best_cost or (c_g == best_cost and t_g < best_tau):
             best_tau, best_cost = t_g, c_g
     return best_tau, best_cost
@@ -109,30 +117,32 @@ def _basins(C: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray, As:
 
 @kernel
 def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArray,
-                 S: NDArray, G_series: NDArray, Phi_series: NDArray, k_series: NDArray,
-                 V: NDArray, As: NDArray, Qs: NDArray, cs: NDArray, A: NDArray, c: NDArray,
-                 W0: NDArray, below: NDArray, below_tail: float, floor: float,
-                 out_tau: NDArray, out_cost: NDArray, out_lower: NDArray) -> None:
+                 S: NDArray, G_packed: NDArray, rows: NDArray, cols: NDArray,
+                 Phi_series: NDArray, k_series: NDArray, V: NDArray, As: NDArray, Qs: NDArray,
+                 cs: NDArray, A: NDArray, c: NDArray, W0: NDArray, below: NDArray,
+                 below_tail: float, floor: float, out_tau: NDArray, out_cost: NDArray,
+                 out_lower: NDArray) -> None:
     """One table level of the global search for the pairs X0[i0[k]] → X1[i1[k]].
 
     S (2n+1, n, K): the grid rows [W_kᵀ; −M_kᵀ; −b_k] (tau_table.TauTable) laid out so that
-    c(τ_k) = τ_k + ‖Σ_j z_j S[j, :, k]‖² with z = (x₁, x₀, 1). Staircase V, Ã, Q̃, c̃ serve
-    the refinement; A, c, W₀ (NaN when G(τ₀) is singular) and below = h^{p+1}/(p+1)! W₀A^p,
-    below_tail (0 for nilpotent A) the bound below the grid. out_lower[k]: whether the range
+    c(τ_k) = τ_k + ‖Σ_j z_j S[j, :, k]‖² with z = (x₁, x₀, 1). G_packed, rows, cols (G̃'s
+    series, `_basins`) and staircase V, Ã, Q̃, c̃ serve the refinement; A, c, W₀ (NaN when
+    G(τ₀) is singular) and below = h^{p+1}/(p+1)! W₀A^p, below_tail (0 for nilpotent A) the
+    bound below the grid. out_lower[k]: whether the range
     below τ₀ may hold a cheaper time, to be searched with the next table down.
     """
     n = X0.shape[1]
     K = taus.size
-    T1 = G_series.shape[0]
+    T1 = G_packed.shape[1]
     wgrid = np.empty((n, K))
     C = np.empty(K)
     z = np.empty(2 * n + 1)
     x0s = np.empty(n)
     x1s = np.empty(n)
     wv = np.empty(n)
-    Y = np.empty((T1, n))
-    Gp = np.empty((T1, n, n))
-    work = np.empty((8 + 3 * n, n))
+    Ys = np.empty((K, T1, n))
+    y_source = np.full(K, -1, dtype=np.int64)
+    work = np.empty((8 + 5 * n, n))
     W0_ok = not np.isnan(W0).any()
     for k in range(i0.size):
         x0 = X0[i0[k]]
@@ -142,8 +152,9 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
             z[n + j] = x0[j]
         z[2 * n] = 1.0
         _grid_costs(z, taus, S, wgrid, C)
-        best_tau, best_cost = _basins(C, taus, x0, x1, V, As, Qs, cs, G_series, Phi_series,
-                                      k_series, x0s, x1s, wv, Y, Gp, work)
+        best_tau, best_cost = _basins(C, taus, x0, x1, V, As, Qs, cs, G_packed, rows, cols,
+                                      Phi_series, k_series, x0s, x1s, wv, Ys, y_source,
+                                      i0[k], work)
         out_tau[k] = best_tau
         out_cost[k] = best_cost
         lower = False
@@ -182,25 +193,26 @@ def _reach_below(x0: NDArray, A: NDArray, c: NDArray, below: NDArray, below_tail
 @kernel
 def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
                  target_images: NDArray, M: NDArray, b: NDArray, taus: NDArray,
-                 G_series: NDArray, Phi_series: NDArray, k_series: NDArray, V: NDArray,
-                 As: NDArray, Qs: NDArray, cs: NDArray, A: NDArray, c: NDArray, W0: NDArray,
-                 below: NDArray, below_tail: float, floor: float, out_tau: NDArray,
-                 out_cost: NDArray, out_lower: NDArray) -> None:
+                 G_packed: NDArray, rows: NDArray, cols: NDArray, Phi_series: NDArray,
+                 k_series: NDArray, V: NDArray, As: NDArray, Qs: NDArray, cs: NDArray,
+                 A: NDArray, c: NDArray, W0: NDArray, below: NDArray, below_tail: float,
+                 floor: float, out_tau: NDArray, out_cost: NDArray, out_lower: NDArray) -> None:
     """The global search for the pairs X0[src[k]] → X1[dst[k]] (grouped by source) of a Near
     search with threshold r = τ_max, as `search_pairs` does it, with each source's share of
     the work done once: its images M_k x₀ + b_k (target_images (targets, K, n) holds W_k x₁,
-    so c(τ_k) = τ_k + ‖W_k x₁ − M_k x₀ − b_k‖²) and its part of the bound below the grid.
+    so c(τ_k) = τ_k + ‖W_k x₁ − M_k x₀ − b_k‖²), its Taylor coefficients of x̄ at each grid
+    point a basin needs (`_basins`) and its part of the bound below the grid.
     """
     n = X0.shape[1]
     K = taus.size
-    T1 = G_series.shape[0]
+    T1 = G_packed.shape[1]
     C = np.empty(K)
     x0s = np.empty(n)
     x1s = np.empty(n)
     wv = np.empty(n)
-    Y = np.empty((T1, n))
-    Gp = np.empty((T1, n, n))
-    work = np.empty((8 + 3 * n, n))
+    Ys = np.empty((K, T1, n))
+    y_source = np.full(K, -1, dtype=np.int64)
+    work = np.empty((8 + 5 * n, n))
     images = np.empty((K, n))  # M_k x₀ + b_k
     z = np.empty(n)
     W0_ok = not np.isnan(W0).any()
@@ -227,8 +239,9 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
             C[g] = taus[g] + ww
             if not (C[g] < math.inf):  # NaN rows of a numerically singular G(τ_g)
                 C[g] = math.inf
-        best_tau, best_cost = _basins(C, taus, x0, x1, V, As, Qs, cs, G_series, Phi_series,
-                                      k_series, x0s, x1s, wv, Y, Gp, work)
+        best_tau, best_cost = _basins(C, taus, x0, x1, V, As, Qs, cs, G_packed, rows, cols,
+                                      Phi_series, k_series, x0s, x1s, wv, Ys, y_source,
+                                      src[k], work)
         out_tau[k] = best_tau
         out_cost[k] = best_cost
         lower = False

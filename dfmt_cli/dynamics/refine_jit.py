@@ -44,30 +44,32 @@ def scaled_cholesky(G: NDArray, s: NDArray, L: NDArray, symmetrise: bool) -> boo
 
 
 @kernel
-def _evaluate(tau_a: float, delta: float, Gp: NDArray, Y: NDArray, x1: NDArray, w: NDArray,
-              Q: NDArray, work: NDArray, derivatives: bool = True
-              ) -> tuple[float, float, float]:
+def _evaluate(tau_a: float, delta: float, Gk: NDArray, rows: NDArray, cols: NDArray,
+              Y: NDArray, x1: NDArray, w: NDArray, Q: NDArray, work: NDArray,
+              derivatives: bool = True) -> tuple[float, float, float]:
     """Exact c, c′, c″ at τ_a + δ (global_search._Anchor.evaluate, for one pair); without
     derivatives, c alone (c′ and c″ nan), a third less work.
 
-    Gp (T+1, n, n) and Y (T+1, n): Taylor coefficients of G̃ and of x̄ around τ_a; x1 the
-    target and w = Ãx̃₁ + c̃ in staircase coordinates; work: (3n + 8, n) scratch (no
-    allocation per evaluation: it would cost as much as the arithmetic).
+    Gk (T+1, m) and Y (T+1, n): Taylor coefficients of G̃'s lower triangle (entry q at
+    rows[q], cols[q]; G̃'s series are symmetric to the bit, tau_table.build_tau_table, so the
+    upper triangle is the same numbers and summing it again would be wasted: m = n(n+1)/2 of
+    n² terms) and of x̄ around τ_a; x1 the target and w = Ãx̃₁ + c̃ in staircase coordinates;
+    work: (5n + 8, n) scratch (no allocation per evaluation: it would cost as much as the
+    arithmetic).
     """
     T1, n = Y.shape
-    nn = n * n
-    Gf = work[8:8 + n].reshape(nn)  # G and G′ as flat rows: the sums below vectorise
-    dGf = work[8 + n:8 + 2 * n].reshape(nn)
+    m = rows.size
     G = work[8:8 + n]
     dG = work[8 + n:8 + 2 * n]
     L = work[8 + 2 * n:8 + 3 * n]
-    Gpf = Gp.reshape(T1, nn)
+    Gs = work[8 + 3 * n:8 + 4 * n].reshape(n * n)  # the sums, packed: they vectorise
+    dGs = work[8 + 4 * n:8 + 5 * n].reshape(n * n)
     xbar = work[5]
     dxbar = work[6]
     s = work[7]
-    for i in range(nn):
-        Gf[i] = 0.0
-        dGf[i] = 0.0
+    for q in range(m):
+        Gs[q] = 0.0
+        dGs[q] = 0.0
     for i in range(n):
         xbar[i] = 0.0
         dxbar[i] = 0.0
@@ -77,17 +79,21 @@ def _evaluate(tau_a: float, delta: float, Gp: NDArray, Y: NDArray, x1: NDArray, 
     prev = 0.0  # δ^{p−1}
     for p in range(T1):
         dpow = p * prev
-        for ij in range(nn):
-            Gf[ij] += power * Gpf[p, ij]
+        for q in range(m):
+            Gs[q] += power * Gk[p, q]
         for i in range(n):
             xbar[i] += power * Y[p, i]
         if derivatives:
-            for ij in range(nn):
-                dGf[ij] += dpow * Gpf[p, ij]
+            for q in range(m):
+                dGs[q] += dpow * Gk[p, q]
             for i in range(n):
                 dxbar[i] += dpow * Y[p, i]
         prev = power
         power *= delta
+    for q in range(m):
+        i, j = rows[q], cols[q]
+        G[i, j] = G[j, i] = Gs[q]
+        dG[i, j] = dG[j, i] = dGs[q]
     if not scaled_cholesky(G, s, L, False):
         return math.nan, math.nan, math.nan
     e_hat = work[0]
@@ -145,10 +151,11 @@ def _evaluate(tau_a: float, delta: float, Gp: NDArray, Y: NDArray, x1: NDArray, 
 
 
 @kernel
-def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, Gp: NDArray,
-            Y: NDArray, x1: NDArray, w: NDArray, Q: NDArray,
+def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, Gk: NDArray,
+            rows: NDArray, cols: NDArray, Y: NDArray, x1: NDArray, w: NDArray, Q: NDArray,
             work: NDArray) -> tuple[float, float]:
-    """Minimise c over the grid bracket [τ_{a−1}, τ_{a+1}] (global_search._refine, one pair)."""
+    """Minimise c over the grid bracket [τ_{a−1}, τ_{a+1}] (global_search._refine, one pair;
+    Gk, rows, cols: G̃'s packed series as `_evaluate` takes them)."""
     K = taus.size
     tau_a = taus[a]
     t_lo = taus[max(a - 1, 0)] - tau_a
@@ -162,7 +169,7 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, Gp: NDAr
             t0 = 0.5 * t_lo
     else:
         t0 = 0.5 * (t_hi if a == 0 else t_lo)
-    c0, p1, p2 = _evaluate(tau_a, t0, Gp, Y, x1, w, Q, work)
+    c0, p1, p2 = _evaluate(tau_a, t0, Gk, rows, cols, Y, x1, w, Q, work)
     better = c0 < c_a
     left = t0 < 0.0
     if better:
@@ -177,7 +184,7 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, Gp: NDAr
         else:
             hi = t0
         b, cb = 0.0, c_a
-        _, d1, d2 = _evaluate(tau_a, 0.0, Gp, Y, x1, w, Q, work)
+        _, d1, d2 = _evaluate(tau_a, 0.0, Gk, rows, cols, Y, x1, w, Q, work)
     if a == K - 1 and b == 0.0 and d1 <= 0.0:
         return tau_a, c_a  # at the top of the range with c still falling: τ_max itself
     for _ in range(_MAX_ITER):
@@ -190,7 +197,7 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, Gp: NDAr
         # Newton converges quadratically: a step of relative size s leaves an error O(s²), so
         # after this one the search stops, and only c is needed where it lands
         last = newton and step <= _STEP_TOL * scale
-        ct, t1, t2 = _evaluate(tau_a, t, Gp, Y, x1, w, Q, work, not last)
+        ct, t1, t2 = _evaluate(tau_a, t, Gk, rows, cols, Y, x1, w, Q, work, not last)
         better = ct < cb
         left = t < b
         if better:

@@ -78,6 +78,9 @@ def build_tau_table(system: System, taus: ArrayLike, max_terms: int = 40) -> Tau
         G_s[p + 1] = (A @ G_s[p] + G_s[p] @ A.T) / (p + 1)
         F_s[p + 1] = (A @ F_s[p]) / (p + 1)
         k_s[p + 1] = (k_s[p] @ A.T) / (p + 1)
+    # symmetric to the bit, as G is: the compiled search sums only the lower triangles
+    # (refine_jit._evaluate); a no-op wherever the products above already are
+    G_s = 0.5 * (G_s + G_s.swapaxes(-1, -2))
     # Reach: the largest |δ| a grid point serves (its bracket to both neighbours).
     gaps = np.diff(taus) if taus.size > 1 else np.array([taus[0]])
     reach = np.maximum(np.concatenate([gaps[:1], gaps]), np.concatenate([gaps, gaps[-1:]]))

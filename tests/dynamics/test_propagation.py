@@ -134,6 +134,13 @@ def test_tau_table_taylor_series_reproduces_the_exact_values_between_grid_points
                 assert rel(k, exact.k[0]) < 1e-11
 
 
+def test_tau_table_gramian_series_are_symmetric_to_the_bit(any_system):
+    # the compiled τ* search sums only their lower triangles (refine_jit._evaluate) and
+    # mirrors them: that is the same numbers as the full sums only if this holds exactly
+    G = build_tau_table(any_system, search_grid(any_system, 1e-3, 2.0)).G_series
+    assert np.array_equal(G, G.swapaxes(-1, -2))
+
+
 def test_propagators_reject_negative_times():
     with pytest.raises(ValueError):
         propagators(presets.double_integrator(), [-1.0])

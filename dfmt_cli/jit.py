@@ -18,13 +18,15 @@ numba's first dispatch in a process loads its implementation registries, and one
 imports scipy.linalg only to learn whether np.dot and friends could use its BLAS (0.15–0.2 s
 of every command here: scipy.linalg brings its array-API layer, which touches all of numpy).
 No kernel here calls BLAS, so importing this module pays that first dispatch (`warm_up`)
-with scipy.linalg held out (`_without_scipy_linalg`); BLAS-using code compiled later still
-imports it, when it needs it (tests/test_jit.py).
+with scipy.linalg held out for this thread (`_without_scipy_linalg`; other threads import it
+as usual); BLAS-using code compiled later still imports it, when it needs it
+(tests/test_jit.py).
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib.abc
 import os
 import re
 import sys
@@ -90,19 +92,29 @@ def _one(x: float) -> float:
     return x + 1.0
 
 
+class _HeldOut(importlib.abc.MetaPathFinder):
+    """Finds no scipy.linalg for the thread that installed it (other threads import it as
+    usual: the progress display's refresh thread, a caller's own threads)."""
+
+    def __init__(self) -> None:
+        self.thread = threading.get_ident()
+
+    def find_spec(self, name: str, path: object = None, target: object = None) -> None:
+        if name == "scipy.linalg" and threading.get_ident() == self.thread:
+            raise ModuleNotFoundError("scipy.linalg is held out of numba's start-up", name=name)
+        return None
+
+
 @contextmanager
 def _without_scipy_linalg() -> Iterator[None]:
-    """Within the block, `import scipy.linalg` fails as if it were not installed, unless it is
-    imported already or another thread could be importing it (module docstring)."""
-    if "scipy.linalg" in sys.modules or threading.active_count() > 1:
-        yield
-        return
-    sys.modules["scipy.linalg"] = None  # type: ignore[assignment]  # the import system's "absent"
+    """Within the block, this thread's `import scipy.linalg` fails as if it were not
+    installed, unless it is imported already (module docstring)."""
+    finder = _HeldOut()
+    sys.meta_path.insert(0, finder)
     try:
         yield
     finally:
-        if sys.modules.get("scipy.linalg", 0) is None:
-            del sys.modules["scipy.linalg"]
+        sys.meta_path.remove(finder)
 
 
 def warm_up() -> None:

@@ -77,8 +77,14 @@ def _run(code: str) -> list[str]:
 
 
 def test_numbas_start_up_leaves_scipy_linalg_out_and_blas_still_compiles_later():
-    # importing dfmt_cli.jit pays numba's first dispatch without scipy.linalg (0.15-0.2 s)
-    assert _run("import sys, dfmt_cli.jit; print('scipy.linalg' in sys.modules)") == ["False"]
+    # importing dfmt_cli.jit pays numba's first dispatch without scipy.linalg (0.15-0.2 s),
+    # also while another thread runs (the progress display's)
+    assert _run("import sys, threading\n"
+                "done = threading.Event()\n"
+                "threading.Thread(target=done.wait).start()\n"
+                "import dfmt_cli.jit\n"
+                "print('scipy.linalg' in sys.modules)\n"
+                "done.set()") == ["False"]
     # ... and nothing is lost: a BLAS kernel compiled afterwards imports it and is right, and
     # scipy.linalg itself imports and works
     assert _run("import numpy as np, numba, dfmt_cli.jit\n"
@@ -89,12 +95,22 @@ def test_numbas_start_up_leaves_scipy_linalg_out_and_blas_still_compiles_later()
                 "print(expm(np.zeros((2, 2)))[1, 1])") == ["True", "1.0"]
 
 
-def test_scipy_linalg_is_held_out_only_where_no_other_thread_could_be_importing_it():
-    # with a second thread alive the start-up is numba's own, which does import scipy.linalg
-    # (were it not to, the hold-out above would be dead code)
+def test_scipy_linalg_is_held_out_only_for_the_thread_that_starts_numba():
+    # another thread alive (the progress display's refresh thread) keeps nothing from it, and
+    # one that imports scipy.linalg meanwhile gets it
     assert _run("import sys, threading\n"
-                "done = threading.Event()\n"
-                "threading.Thread(target=done.wait).start()\n"
-                "import dfmt_cli.jit\n"
+                "from dfmt_cli import jit\n"
                 "print('scipy.linalg' in sys.modules)\n"
-                "done.set()") == ["True"]
+                "got = []\n"
+                "with jit._without_scipy_linalg():\n"
+                "    try:\n"
+                "        import scipy.linalg\n"
+                "    except ImportError:\n"
+                "        got.append('held-out')\n"
+                "    other = threading.Thread(target=lambda: got.append(\n"
+                "        __import__('scipy.linalg', fromlist=['expm']).expm.__name__))\n"
+                "    other.start()\n"
+                "    other.join()\n"
+                "print(*got)\n"
+                "import scipy.linalg\n"
+                "print(scipy.linalg.expm.__name__)") == ["False", "held-out", "expm", "expm"]

@@ -128,8 +128,8 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
     c(τ_k) = τ_k + ‖Σ_j z_j S[j, :, k]‖² with z = (x₁, x₀, 1). G_packed, rows, cols (G̃'s
     series, `_basins`) and staircase V, Ã, Q̃, c̃ serve the refinement; A, c, W₀ (NaN when
     G(τ₀) is singular) and below = h^{p+1}/(p+1)! W₀A^p, below_tail (0 for nilpotent A) the
-    bound below the grid. out_lower[k]: whether the range
-    below τ₀ may hold a cheaper time, to be searched with the next table down.
+    bound below the grid. out_lower[k]: whether the range below τ₀ may hold a cheaper time, to
+    be searched with the next table down.
     """
     n = X0.shape[1]
     K = taus.size

@@ -120,7 +120,10 @@ def _without_scipy_linalg() -> Iterator[None]:
 def warm_up() -> None:
     """Pay numba's one-time start-up (its typing and target contexts, ~0.2–0.4 s per
     process) now, so that the command can report it apart from the planner's phases."""
-    with _without_scipy_linalg():
+    try:
+        with _without_scipy_linalg():
+            _one(1.0)
+    except ImportError:  # a numba whose start-up needs scipy.linalg: it gets it
         _one(1.0)
 
 

@@ -114,3 +114,17 @@ def test_scipy_linalg_is_held_out_only_for_the_thread_that_starts_numba():
                 "print(*got)\n"
                 "import scipy.linalg\n"
                 "print(scipy.linalg.expm.__name__)") == ["False", "held-out", "expm", "expm"]
+
+
+def test_a_numba_whose_start_up_needs_scipy_linalg_still_starts():
+    # should a numba import it unguarded while loading its registries, the hold-out steps
+    # aside instead of failing every command
+    assert _run("import sys\n"
+                "from numba.core import base\n"
+                "refresh = base.BaseContext.refresh\n"
+                "def needs_linalg(self):\n"
+                "    import scipy.linalg\n"
+                "    refresh(self)\n"
+                "base.BaseContext.refresh = needs_linalg\n"
+                "from dfmt_cli import jit\n"
+                "print(jit._one(1.0), 'scipy.linalg' in sys.modules)") == ["2.0", "True"]

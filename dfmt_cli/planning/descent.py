@@ -108,11 +108,10 @@ def descend(problem: Problem, states: NDArray, tau: NDArray, cost: NDArray,
         flat = cand.reshape(-1, n)
         into = connect(np.repeat(X[idx - 1], C, axis=0), flat)
         inner = np.repeat(idx < K, C)
-        out = Connections(flat, flat, np.zeros(m * C), np.zeros(m * C))
+        nxt = np.repeat(X[np.minimum(idx + 1, K)], C, axis=0)
+        out = Connections(flat, nxt, np.zeros(m * C), np.zeros(m * C))
         if inner.any():
-            nxt = np.repeat(X[np.minimum(idx + 1, K)], C, axis=0)
             part = connect(flat[inner], nxt[inner])
-            out = Connections(flat, nxt, out.tau.copy(), out.cost.copy())
             out.tau[inner], out.cost[inner] = part.tau, part.cost
         return _Candidates(cand, (into.cost + out.cost).reshape(m, C), into, out)
 

@@ -258,9 +258,10 @@ class PlannerConfig:
         "`none` returns the planner's path as found; `shortcut` then replaces runs of its "
         "segments by direct optimal connections between its own waypoints where they are "
         "cheaper and pass the same collision (and control bound) checks (never costlier; "
-        "planning/shortcut.py); `optimize` first moves the path's interior waypoints off the "
-        "samples by a feasible descent on the path's cost, checked at the verification's "
-        "10× finer resolution, then shortcuts the result (planning/descent.py)", kind="",
+        "planning/shortcut.py); `optimize` first moves the path's waypoints after the start (the "
+        "last within the goal) off the samples by a feasible descent on the path's cost, "
+        "checked at the verification's 10× finer resolution against obstacles grown by 1e-5 "
+        "of the workspace diagonal, then shortcuts the result (planning/refinement.py)", kind="",
         commands=(SOLVE, BENCH), choices=REFINEMENTS)
     time_limit: float | None = setting(
         None, _time_limit,

@@ -141,6 +141,24 @@ def test_tau_table_gramian_series_are_symmetric_to_the_bit(any_system):
     assert np.array_equal(G, G.swapaxes(-1, -2))
 
 
+def test_tau_table_gramian_series_stay_symmetric_when_the_products_round_unevenly(monkeypatch):
+    # a BLAS may round A G and G Aᵀ differently; here the series' input is made uneven
+    from dfmt_cli.dynamics import tau_table
+
+    system = presets.clohessy_wiltshire(dim=2)
+    exact = tau_table.coefficients
+
+    def uneven(s, staircase):
+        A, Q, c = exact(s, staircase)
+        Q = Q.copy()
+        Q[-1, -2] += 1e-12 * np.abs(Q).max()
+        return A, Q, c
+
+    monkeypatch.setattr(tau_table, "coefficients", uneven)
+    G = build_tau_table(system, search_grid(system, 1e-3, 2.0)).G_series
+    assert np.array_equal(G, G.swapaxes(-1, -2))
+
+
 def test_propagators_reject_negative_times():
     with pytest.raises(ValueError):
         propagators(presets.double_integrator(), [-1.0])

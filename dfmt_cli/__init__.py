@@ -25,6 +25,7 @@ formats/ (files), bench/, and the command line (commands.py, display.py, cli.py)
 
 import sys
 
+from . import clock  # noqa: F401  (first: the command's wall time counts its imports too)
 from .dynamics import presets
 from .dynamics.propagation import gramian, propagators, state_transition, zero_input_response
 from .dynamics.steering import Connections, FixedTauMap, fixed_time_cost, steer, tau_star

@@ -1,29 +1,22 @@
 """Seconds since this process started: what a person at the terminal waits for, start-up and
-imports included (Linux: from /proc; elsewhere from the first import of this module)."""
+imports included.
+
+The start is this module's import (the package's first) less the CPU time the main thread
+had used by then: the interpreter's own start-up (the thread's, not the process's, whose
+library threads may already be spinning). /proc's start time would be the
+fork, and a shell running `(pip install . && dfmt solve …)` forks the subshell before pip runs
+and then execs dfmt in it: 29 s of pip were reported as dfmt's start-up. Only waits before the
+import (a cold disk) go uncounted; for a direct launch the two agree to a clock tick (10 ms)
+here. tests/test_clock.py guards it.
+"""
 
 from __future__ import annotations
 
-import os
 import time
 
-_IMPORTED = time.monotonic()
-
-
-def _process_start() -> float | None:
-    """The process's start on the CLOCK_BOOTTIME scale, from /proc/self/stat."""
-    try:
-        with open("/proc/self/stat", "rb") as fh:
-            fields = fh.read().rsplit(b")", 1)[1].split()
-        return int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22: starttime, in ticks
-    except (OSError, ValueError, IndexError, AttributeError):
-        return None
-
-
-_START = _process_start()
+_START = time.monotonic() - time.thread_time()
 
 
 def since_start() -> float:
-    """Wall seconds since the process started (to a clock tick, 10 ms)."""
-    if _START is not None and hasattr(time, "CLOCK_BOOTTIME"):
-        return time.clock_gettime(time.CLOCK_BOOTTIME) - _START
-    return time.monotonic() - _IMPORTED
+    """Wall seconds since the process started (module docstring)."""
+    return time.monotonic() - _START

@@ -23,73 +23,78 @@ the planner settings), planning/ (sampling, Near sets, collision checking, plann
 formats/ (files), bench/, and the command line (commands.py, display.py, cli.py).
 """
 
+import importlib
 import sys
+from types import ModuleType
+from typing import Any
 
 from . import clock  # noqa: F401  (first: the command's wall time counts its imports too)
-from .dynamics import presets
-from .dynamics.propagation import gramian, propagators, state_transition, zero_input_response
-from .dynamics.steering import Connections, FixedTauMap, fixed_time_cost, steer, tau_star
-from .dynamics.system import System
-from .dynamics.trajectory import Trajectory, chain, rollout, sample_connections
-from .errors import CacheError, DfmtError
-from .formats import problem_yaml as _problem_yaml
-from .formats.export import resample
-from .formats.outputs import write_outputs
-from .formats.trajectory_file import read_trajectory
-from .planning import solver as _solver
-from .verify import verify_file as verify_trajectory
-from .version import __version__
-from .world.geometry import Ball, Box, Polygon
-from .world.problem import BallGoal, BoxGoal, ControlBounds, Problem, StateBounds, Workspace
-from .world.settings import PlannerConfig
 
-load_problem = _problem_yaml.load_problem
-problem_from_dict = _problem_yaml.problem_from_dict
-solve = _solver.solve
-SolveResult = _solver.SolveResult
+# Loaded on first use (PEP 562), so that `import dfmt_cli` costs no numpy: the `dfmt` command
+# asks a running server first (relay.py) and imports the planner only when none answers.
+_PUBLIC: dict[str, tuple[str, str | None]] = {
+    "presets": (".dynamics.presets", None),  # a module
+    **{name: (".dynamics.propagation", name)
+       for name in ("gramian", "propagators", "state_transition", "zero_input_response")},
+    **{name: (".dynamics.steering", name)
+       for name in ("Connections", "FixedTauMap", "fixed_time_cost", "steer", "tau_star")},
+    "System": (".dynamics.system", "System"),
+    **{name: (".dynamics.trajectory", name)
+       for name in ("Trajectory", "chain", "rollout", "sample_connections")},
+    "CacheError": (".errors", "CacheError"),
+    "DfmtError": (".errors", "DfmtError"),
+    "resample": (".formats.export", "resample"),
+    "write_outputs": (".formats.outputs", "write_outputs"),
+    "read_trajectory": (".formats.trajectory_file", "read_trajectory"),
+    "verify_trajectory": (".verify", "verify_file"),
+    "__version__": (".version", "__version__"),
+    **{name: (".world.geometry", name) for name in ("Ball", "Box", "Polygon")},
+    **{name: (".world.problem", name)
+       for name in ("BallGoal", "BoxGoal", "ControlBounds", "Problem", "StateBounds",
+                    "Workspace")},
+    "PlannerConfig": (".world.settings", "PlannerConfig"),
+    "load_problem": (".formats.problem_yaml", "load_problem"),
+    "problem_from_dict": (".formats.problem_yaml", "problem_from_dict"),
+    "solve": (".planning.solver", "solve"),
+    "SolveResult": (".planning.solver", "SolveResult"),
+}
 
-# The module paths of dfmt 0.1, still documented for `from dfmt_cli.problem_io import
-# load_problem` and `from dfmt_cli.solve import solve`: registered as the modules that replaced
-# them (not as files, which would shadow the function `dfmt_cli.solve` once imported).
-sys.modules[f"{__name__}.problem_io"] = _problem_yaml
-sys.modules[f"{__name__}.solve"] = _solver
+
+def __getattr__(name: str) -> Any:
+    if name not in _PUBLIC:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    module, attribute = _PUBLIC[name]
+    value = importlib.import_module(module, __name__)
+    if attribute is not None:
+        value = getattr(value, attribute)
+    globals()[name] = value  # later lookups are plain attribute reads
+    return value
 
 
-__all__ = [
-    "Ball",
-    "BallGoal",
-    "Box",
-    "BoxGoal",
-    "CacheError",
-    "Connections",
-    "ControlBounds",
-    "DfmtError",
-    "FixedTauMap",
-    "PlannerConfig",
-    "Polygon",
-    "Problem",
-    "SolveResult",
-    "StateBounds",
-    "System",
-    "Trajectory",
-    "Workspace",
-    "__version__",
-    "chain",
-    "fixed_time_cost",
-    "gramian",
-    "load_problem",
-    "presets",
-    "problem_from_dict",
-    "propagators",
-    "read_trajectory",
-    "resample",
-    "rollout",
-    "sample_connections",
-    "solve",
-    "state_transition",
-    "steer",
-    "tau_star",
-    "verify_trajectory",
-    "write_outputs",
-    "zero_input_response",
-]
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_PUBLIC})
+
+
+class _Alias(ModuleType):
+    """A dfmt 0.1 module path standing for the module that replaced it, imported on first
+    use: registered in sys.modules, so importing it never rebinds the package's attribute of
+    the same name (`dfmt_cli.solve` stays the function)."""
+
+    def __init__(self, name: str, target: str) -> None:
+        super().__init__(name)
+        self._target = target
+
+    def __getattr__(self, attribute: str) -> Any:
+        return getattr(importlib.import_module(self._target), attribute)
+
+    def __dir__(self) -> list[str]:
+        return dir(importlib.import_module(self._target))
+
+
+# `from dfmt_cli.problem_io import load_problem` and `from dfmt_cli.solve import solve`
+sys.modules[f"{__name__}.problem_io"] = _Alias(f"{__name__}.problem_io",
+                                               f"{__name__}.formats.problem_yaml")
+sys.modules[f"{__name__}.solve"] = _Alias(f"{__name__}.solve", f"{__name__}.planning.solver")
+
+
+__all__ = sorted(_PUBLIC)

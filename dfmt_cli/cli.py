@@ -5,23 +5,21 @@ help, an example, -q/--quiet, --json and the one-line error handling."""
 
 from __future__ import annotations
 
-import signal
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import typer
 
-from . import commands, display
-from .cli_support import add_options, choices, command, keyword, run_and_exit, show_version
-from .pages import small_pages
+from . import cli_server, commands, display, display_bench
+from .cli_support import add_options, choices, command, keyword, run_command_line, show_version
 from .world.settings import settings_for
 
 app = typer.Typer(no_args_is_help=True)
 cache_app = typer.Typer(no_args_is_help=True,
                         help="Obstacle-independent neighbour caches: build and inspect.")
 app.add_typer(cache_app, name="cache")
+app.add_typer(cli_server.server_app, name="server")
 
 
 @app.callback()
@@ -205,7 +203,7 @@ def bench_command(
             variants=variants, cache=cache, workers=workers, seed=seed, out=out, force=force,
             quick=quick, executor=executor, scheduler=scheduler, progress=progress,
             planner_arena=planner_arena, max_memory=max_memory, time_limits=time_limits, k0s=k0s)
-    display.bench_summary(outcome)
+    display_bench.bench_summary(outcome)
     if outcome.crashed:
         raise typer.Exit(code=1)
 
@@ -220,7 +218,7 @@ def bench_cache_command(
     max_memory: str | None = MAX_MEMORY,
 ) -> None:
     """Cache build time and size, and solve time with vs without the cache (same run)."""
-    display.bench_cache_summary(*commands.bench_cache_file(
+    display_bench.bench_cache_summary(*commands.bench_cache_file(
         problem, samples=samples, repeats=repeats, large=large, max_memory=max_memory))
 
 
@@ -233,16 +231,13 @@ def bench_steering_command(
     max_memory: str | None = MAX_MEMORY,
 ) -> None:
     """Throughput of batched τ* vs a naive per-pair minimize_scalar baseline, same run."""
-    display.steering_summary(commands.bench_steering(
+    display_bench.steering_summary(commands.bench_steering(
         pairs=pairs, baseline_pairs=baseline_pairs, seed=seed, quick=quick,
         max_memory=max_memory))
 
 
 def main() -> None:
-    small_pages()  # the process is the command's: numpy's huge-page advice off (pages.py)
-    # SIGTERM unwinds like Ctrl-C: temporaries, locks and bench caches are removed on the way.
-    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
-    run_and_exit(app)
+    run_command_line(app)
 
 
 if __name__ == "__main__":

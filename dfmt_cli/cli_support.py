@@ -8,6 +8,7 @@ import enum
 import functools
 import inspect
 import os
+import signal
 import sys
 import warnings
 from collections.abc import Callable
@@ -18,7 +19,21 @@ from rich.markup import escape
 
 from . import crash, display
 from .errors import DfmtError
+from .pages import small_pages
 from .version import __version__
+
+
+def command_process() -> None:
+    """Make this process the command's: numpy's huge-page advice off (pages.py), and SIGTERM
+    unwinding like Ctrl-C (temporaries, locks and bench caches are removed on the way)."""
+    small_pages()
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+
+
+def run_command_line(app: Callable[[], Any]) -> None:
+    """The `dfmt` command run in this process: `command_process`, then `run_and_exit`."""
+    command_process()
+    run_and_exit(app)
 
 
 def run_and_exit(app: Callable[[], Any]) -> None:
@@ -26,6 +41,11 @@ def run_and_exit(app: Callable[[], Any]) -> None:
     teardown: unloading numba, scipy and matplotlib takes 0.3–0.6 s after the last line is
     printed, and nothing is left to do by then (every file is written and renamed, every lock
     released and every pool shut down inside the commands' own `with` blocks)."""
+    os._exit(run(app))
+
+
+def run(app: Callable[[], Any]) -> int:
+    """Run the typer app; its exit code, once everything it printed is flushed."""
     try:
         app()
         code: object = 0
@@ -37,7 +57,7 @@ def run_and_exit(app: Callable[[], Any]) -> None:
         print(code, file=sys.stderr)
     sys.stdout.flush()
     sys.stderr.flush()
-    os._exit(code if isinstance(code, int) else 0 if code is None else 1)
+    return code if isinstance(code, int) else 0 if code is None else 1
 
 
 def show_version(value: bool) -> None:

@@ -17,6 +17,18 @@ import time
 _START = time.monotonic() - time.thread_time()
 
 
+def start() -> float:
+    """This process's start on the system-wide monotonic clock."""
+    return _START
+
+
+def started_at(value: float) -> None:
+    """Count from `value` instead (a command run by a server counts from its client's
+    start: relay.py)."""
+    global _START
+    _START = value
+
+
 def since_start() -> float:
     """Wall seconds since the process started (module docstring)."""
     return time.monotonic() - _START

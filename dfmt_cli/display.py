@@ -9,7 +9,6 @@ stdout, for scripts; errors as {"status": "error", "error": …} too).
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import json
 import sys
 from collections.abc import Iterator
@@ -36,11 +35,23 @@ from .files import plain
 from .planning.planners import connection_label, variant_label
 from .planning.threshold import CostThreshold
 from .progress import Progress, silent
+from .provenance import server as served_by
 
-# Piped into a log (CI), Rich would assume 80 columns and cut table figures short with "…";
-# lines are wide enough there, and their trailing padding is stripped (`_emit`).
-console = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 160)
-err_console = Console(stderr=True)
+console: Console
+err_console: Console
+
+
+def open_consoles() -> None:
+    """The consoles of this process's standard output and error, as they are now (a command
+    run by a server opens them again on its client's terminal: server.py)."""
+    global console, err_console
+    # Piped into a log (CI), Rich would assume 80 columns and cut table figures short with
+    # "…"; lines are wide enough there, and their trailing padding is stripped (`emit`).
+    console = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 160)
+    err_console = Console(stderr=True)
+
+
+open_consoles()
 _mode = {"quiet": False, "json": False}
 
 
@@ -49,7 +60,7 @@ def configure(*, quiet: bool = False, as_json: bool = False) -> None:
     _mode.update(quiet=quiet or as_json, json=as_json)
 
 
-def _emit(renderable: Any) -> None:
+def emit(renderable: Any) -> None:
     """Print to stdout; off a terminal without the padding Rich puts after each cell."""
     if console.is_terminal:
         console.print(renderable)
@@ -61,7 +72,7 @@ def _emit(renderable: Any) -> None:
     sys.stdout.flush()
 
 
-def _show(record: dict[str, Any]) -> bool:
+def show(record: dict[str, Any]) -> bool:
     """In JSON mode print `record` (the command's summary) and return False; quiet: False;
     else True (the caller prints its tables)."""
     if _mode["json"]:
@@ -72,7 +83,7 @@ def _show(record: dict[str, Any]) -> bool:
 
 def error(message: str) -> None:
     if _mode["json"]:
-        _show({"status": "error", "error": message})
+        show({"status": "error", "error": message})
     err_console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
 
 
@@ -89,8 +100,9 @@ class _Remaining(ProgressColumn):
 @contextlib.contextmanager
 def progress_display(description: str = "starting") -> Iterator[Progress]:
     """A transient progress line on stderr for the library's Progress callback: the message,
-    and when the work is countable a bar, "done / total" and an ETA."""
-    if _mode["quiet"]:
+    and when the work is countable a bar, "done / total" and an ETA. Off a terminal (a log,
+    a pipe) it would show nothing but leave an empty line before the command's output."""
+    if _mode["quiet"] or not err_console.is_terminal:
         yield silent
         return
     columns = [SpinnerColumn(), TextColumn("{task.description}"), BarColumn(bar_width=24),
@@ -155,7 +167,7 @@ def _control_ranges(problem: Any, v: Any) -> str:
 
 
 def solve_summary(result: Any, paths: list[Path]) -> None:
-    if not _show(solve_record(result, paths)):
+    if not show(solve_record(result, paths)):
         return
     cfg = result.config
     plan = result.plan
@@ -204,8 +216,11 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
         solving = "the solve" if run is None else (
             f"loading this problem's kernels {run.warm_up:.2f}s, planning {run.elapsed:.2f}s "
             f"(limit {run.time_limit:g}s)")
-        table.add_row("wall", f"{since_start():.2f}s for the whole command: start-up and imports "
-                              f"{result.wall['startup']:.2f}s, loading the compiled kernels "
+        served = served_by()
+        start = (f"start-up and imports {result.wall['startup']:.2f}s" if served is None else
+                 f"start-up {result.wall['startup']:.2f}s (run by dfmt server {served})")
+        table.add_row("wall", f"{since_start():.2f}s for the whole command: {start}, "
+                              f"loading the compiled kernels "
                               f"{result.wall['kernels']:.2f}s, then {solving}, then writing "
                               f"{since_start() - result.wall['before_writing']:.2f}s")
     c = result.counts
@@ -220,14 +235,14 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
     for note in result.notes:
         table.add_row("note", escape(note))
     table.add_row("wrote", escape(", ".join(str(p) for p in paths)))
-    _emit(table)
+    emit(table)
 
 
 def export_summary(report: Any) -> None:
     record = {"status": "exported", "path": str(report.path), "rows": report.rows,
               "columns": list(report.columns), "dt": report.dt, "duration": report.duration}
-    if _show(record):
-        _emit(escape(f"wrote {report.path}: {report.rows:,} rows every {report.dt:g} s over "
+    if show(record):
+        emit(escape(f"wrote {report.path}: {report.rows:,} rows every {report.dt:g} s over "
                      f"{report.duration:.6g} s (and the end time), columns "
                      f"{', '.join(report.columns)}"))
 
@@ -238,13 +253,13 @@ def verify_summary(verdict: Any, path: Path) -> None:
               "segments": verdict.segments, "reported_cost": verdict.reported_cost,
               "integrated_cost": verdict.integrated_cost, "resolution": verdict.resolution,
               "worst": verdict.worst}
-    if not _show(record):
+    if not show(record):
         return
     for finding in verdict.findings:
-        _emit(f"[red]FAILED[/] {escape(str(finding))}")
+        emit(f"[red]FAILED[/] {escape(str(finding))}")
     if verdict.ok:
         w = verdict.worst
-        _emit(escape(
+        emit(escape(
             f"verified {path}: {verdict.checks} checks passed over {verdict.segments} segments "
             f"(solve_ivp, bounds and obstacles every {verdict.resolution:.3g} in position); "
             f"cost {verdict.integrated_cost:.9g} integrated, {verdict.reported_cost:.9g} "
@@ -253,18 +268,18 @@ def verify_summary(verdict: Any, path: Path) -> None:
             + (f", control range {w['control_range']:.1e}" if "control_range" in w else "")
             + ("; within the control bounds" if "control_excess" in w else "")))
     else:
-        _emit(escape(f"{path}: {len(verdict.findings)} of {verdict.checks} checks failed"))
+        emit(escape(f"{path}: {len(verdict.findings)} of {verdict.checks} checks failed"))
 
 
 def cache_built(report: Any) -> None:
     meta = report.cache.meta
     n = report.samples
-    if not _show({"status": "built", "path": str(report.path), "samples": n,
+    if not show({"status": "built", "path": str(report.path), "samples": n,
                   "edges": report.edges, "bytes": report.bytes,
                   "build_seconds": meta["build_seconds"],
                   "cost_threshold": report.cache.cost_threshold, "threshold": meta["threshold"]}):
         return
-    _emit(escape(
+    emit(escape(
         f"wrote {report.path}: {n:,} samples, {report.edges:,} edges (mean "
         f"{report.edges / n:.1f} per sample), {report.bytes / 1e6:.1f} MB "
         f"({report.bytes / n * 1000 / 1e6:.2f} MB per 1000 samples), built in "
@@ -275,7 +290,7 @@ def cache_built(report: Any) -> None:
 def cache_info(cache: Any, path: Path) -> None:
     meta, deps = cache.meta, cache.deps
     N = cache.num_samples
-    if not _show({"path": str(path), "bytes": path.stat().st_size, **meta}):
+    if not show({"path": str(path), "bytes": path.stat().st_size, **meta}):
         return
     table = _table()
     A = np.asarray(deps["A"])
@@ -297,104 +312,4 @@ def cache_info(cache: Any, path: Path) -> None:
     table.add_row("built", escape(f"in {meta['build_seconds']:.2f} s by dfmt "
                                   f"{meta['dfmt_version']}"))
     table.add_row("fingerprint", escape(str(meta["fingerprint"])))
-    _emit(table)
-
-
-def _pm(mean: float, se: float, digits: int = 4) -> str:
-    if np.isnan(mean):
-        return "–"
-    return f"{mean:.{digits}g} ± {se:.2g}" if not np.isnan(se) else f"{mean:.{digits}g}"
-
-
-def bench_summary(outcome: Any) -> None:
-    cfg = outcome.config
-    if not _show({"problem": outcome.problem, "directory": str(outcome.directory),
-                  "rows": len(outcome.rows), "crashed": len(outcome.crashed),
-                  "wall_seconds": outcome.wall_seconds, "summary": outcome.summary,
-                  "budgets": outcome.budgets,
-                  "planner_arena": str(outcome.planner_arena) if outcome.planner_arena else None}):
-        return
-    table = Table(title=escape(f"{outcome.problem}: {cfg.runs} runs per (variant, N), "
-                               f"{cfg.workers} worker(s) at once, {outcome.wall_seconds:.1f} s "
-                               f"wall"))
-    for col in ("variant", "N", "success", "cost (mean ± SE)", "time s (mean ± SE)",
-                "median s", "cache build s"):
-        table.add_column(col, justify="left" if col == "variant" else "right")
-    for s in outcome.summary:
-        build = s["cache_build_seconds_mean"]
-        table.add_row(s["variant"], str(s["N"]), f"{s['successes']}/{s['runs']}",
-                      _pm(s["cost_mean"], s["cost_se"]), _pm(s["time_mean"], s["time_se"], 3),
-                      f"{s['time_median']:.3f}", "" if np.isnan(build) else f"{build:.2f}")
-    _emit(table)
-    if outcome.budgets:
-        _budget_table(outcome)
-    for r in outcome.crashed[:5]:
-        err_console.print(f"[red]crash[/] {r['variant']} N={r['N']} run {r['run']}: "
-                          f"{escape(str(r['error']))}")
-    arena = f"; Planner Arena database {outcome.planner_arena}" if outcome.planner_arena else ""
-    _emit(escape(f"wrote {len(outcome.rows)} rows to {outcome.directory / 'runs.csv'}, "
-                 f"summaries and figures in {outcome.directory}{arena}"))
-
-
-def _budget_table(outcome: Any) -> None:
-    """Per budget: the anytime solve next to the best fixed (N, k0) under the same budget."""
-    from .bench.budgets import comparison
-
-    table = Table(title="under a time budget: the anytime solve against the best fixed "
-                        "(N, k0) that succeeded in every run")
-    for col in ("variant", "budget s", "anytime success", "anytime cost", "N reached",
-                "best fixed (N, k0)", "its cost", "anytime − best"):
-        table.add_column(col, justify="left" if col == "variant" else "right")
-    for c in comparison(outcome.budgets):
-        a, b = c["anytime"], c["best"]
-        table.add_row(escape(c["variant"]), f"{c['budget']:g}",
-                      f"{a['successes']}/{a['runs']}", _pm(a["cost_mean"], a["cost_se"]),
-                      "" if np.isnan(a["N_mean"]) else f"{a['N_mean']:.0f}",
-                      f"{b['N']}, {b['k0'] or 'default'}" if b else "none",
-                      _pm(b["cost_mean"], b["cost_se"]) if b else "",
-                      "" if np.isnan(c["difference"]) else f"{c['difference']:+.3f}")
-    _emit(table)
-
-
-def bench_cache_summary(problem: Any, res: Any, big: Any) -> None:
-    if not _show({"problem": problem.name, "cache": dataclasses.asdict(res),
-                  "large": dataclasses.asdict(big) if big is not None else None}):
-        return
-    table = Table(title=escape(f"neighbour cache on {problem.name} ({problem.planner.algorithm}, "
-                               f"{problem.planner.connection})"))
-    for col in ("N", "edges", "build s", "file MB", "MB / 1000 samples", "peak RSS MB",
-                "uncached solve s", "cached solve s", "ratio"):
-        table.add_column(col, justify="right")
-    table.add_row(f"{res.samples:,}", f"{res.edges:,}", f"{res.build_seconds:.2f}",
-                  f"{res.file_mb:.1f}", f"{res.mb_per_1000:.2f}",
-                  f"{res.peak_after_solves_mb:.0f}", f"{res.uncached_seconds:.3f}",
-                  f"{res.cached_seconds:.3f}", f"{res.ratio:.1f}×")
-    if big is not None:
-        table.add_row(f"{big.samples:,}", f"{big.edges:,}", f"{big.build_seconds:.2f}",
-                      f"{big.file_mb:.1f}", f"{big.mb_per_1000:.2f}",
-                      f"{big.peak_after_build_mb:.0f}", "", "", "")
-    _emit(table)
-    same = "identical" if res.same_cost else "DIFFERENT"
-    _emit(f"like for like: the cached solve ({res.cached_seconds:.3f} s, incl. "
-                  f"{res.cached_load_seconds:.3f} s loading) against the uncached solve on the "
-                  f"same {res.free_samples:,} collision-free samples and threshold "
-                  f"({res.uncached_seconds:.3f} s): {res.ratio:.1f}×, {same} cost "
-                  f"{res.cost:.6g}")
-    _emit(f"as a user would run it without the cache: `dfmt solve --samples "
-                  f"{res.samples}` ({res.samples:,} collision-free samples, its own threshold) "
-                  f"{res.user_seconds:.3f} s, cost {res.user_cost:.6g}: {res.user_ratio:.1f}×")
-
-
-def steering_summary(results: list[Any]) -> None:
-    if not _show({"results": [dataclasses.asdict(r) for r in results]}):
-        return
-    table = Table(title="batched τ* throughput (pairs/s), baseline measured in the same run")
-    for col in ("system", "n", "method", "batched", "baseline", "ratio", "baseline missed"):
-        table.add_column(col, justify="right" if col not in ("system", "method") else "left")
-    for res in results:
-        table.add_row(res.label, str(res.n), res.method, f"{res.batched_pairs_per_s:,.0f}",
-                      f"{res.baseline_pairs_per_s:,.0f}", f"{res.ratio:,.0f}×",
-                      f"{100 * res.baseline_worse:.1f}% of {res.baseline_pairs}")
-    _emit(table)
-    _emit("'baseline missed': pairs where the local minimize_scalar search returned a "
-                  "higher cost than the global τ* search.")
+    emit(table)

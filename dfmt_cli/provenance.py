@@ -37,6 +37,20 @@ def command_line() -> str:
     return shlex.join([Path(argv[0]).name or "python", *argv[1:]])
 
 
+_served_by: int | None = None
+
+
+def served_by(pid: int) -> None:
+    """Record that this process is a fork of the dfmt server `pid` (server.py)."""
+    global _served_by
+    _served_by = pid
+
+
+def server() -> int | None:
+    """The dfmt server this process is a fork of, or None."""
+    return _served_by
+
+
 def provenance() -> dict[str, Any]:
     """The record written as `created` into result files."""
     return {
@@ -47,4 +61,5 @@ def provenance() -> dict[str, Any]:
         "numpy": np.__version__,
         "platform": platform.platform(),
         "cpu": cpu_model(),
+        "server": _served_by,  # the dfmt server that ran the command, or None
     }

@@ -17,7 +17,8 @@ LAYERS = [
     {"planning"},
     {"formats"},
     {"bench"},
-    {"commands", "display", "cli_support", "cli"},
+    {"commands", "display", "display_bench", "cli_support", "cli", "cli_server", "server", "fork",
+     "relay"},
 ]
 
 

@@ -19,8 +19,8 @@ try:
 except ImportError:
     from numpy.core.multiarray import _get_madvise_hugepage
 before = _get_madvise_hugepage()
-from dfmt_cli import cli
-cli.run_and_exit = lambda app: None  # the process set-up only, no command
+from dfmt_cli import cli, cli_support
+cli_support.run_and_exit = lambda app: None  # the process set-up only, no command
 cli.main()
 print(before, _get_madvise_hugepage(), os.environ.get("NUMPY_MADVISE_HUGEPAGE"))
 """

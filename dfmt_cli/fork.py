@@ -33,8 +33,8 @@ def run_command(conn: socket.socket, listener: socket.socket, message: dict[str,
         conn.settimeout(None)
         try:
             _become(message, fds)
-        except (OSError, ValueError, TypeError, KeyError) as exc:
-            relay.send(conn, {"refused": str(exc)})
+        except Exception as exc:  # nothing has run: the client runs the command itself
+            relay.send(conn, {"refused": f"{type(exc).__name__}: {exc}"})
             os._exit(0)
         relay.send(conn, {"pid": os.getpid()})
         finished = threading.Event()

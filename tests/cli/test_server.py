@@ -159,25 +159,6 @@ def test_no_server_is_used_unless_it_is_this_installations_and_private(served, t
     assert server_of(tmp_path) is None
 
 
-def test_a_server_stops_when_idle_and_when_the_installation_changes(tmp_path):
-    env, info = start(tmp_path / "idle", idle="0.02")  # 1.2 s
-    assert wait_until(lambda: not running(env), 15.0)
-    assert not list((tmp_path / "idle").glob("*.sock"))
-    env, info = start(tmp_path / "changed")
-    source = relay.PACKAGE / "version.py"
-    stat = source.stat()
-    os.utime(source, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
-    try:
-        dfmt("solve", PROBLEM, "--samples", "300", "--no-plot", "--out", str(tmp_path / "o"),
-             "-q", env=env, check=True)
-        assert server_of(tmp_path / "o") is None  # another identity: run here
-        assert wait_until(lambda: not list((tmp_path / "changed").glob("*.sock")), 30.0)
-    finally:
-        os.utime(source, ns=(stat.st_atime_ns, stat.st_mtime_ns))
-        if running(env):
-            os.kill(info["pid"], signal.SIGKILL)
-
-
 def test_stop_ends_the_server_and_its_socket(tmp_path):
     env, info = start(tmp_path / "s")
     again = json.loads(dfmt("server", "start", "--json", env=env, check=True).stdout)
@@ -188,6 +169,16 @@ def test_stop_ends_the_server_and_its_socket(tmp_path):
     dfmt("solve", PROBLEM, "--samples", "300", "--no-plot", "--out", str(tmp_path / "o"), "-q",
          env=env, check=True)
     assert server_of(tmp_path / "o") is None
+
+
+def test_a_request_the_fork_cannot_take_on_is_refused_before_anything_runs(served, tmp_path):
+    """The client then runs the command itself (relay.relay returns None)."""
+    _, info = served
+    with relay.connect(Path(info["socket"])) as sock:
+        relay.send(sock, {"argv": ["dfmt", "--version"], "cwd": str(tmp_path / "gone"),
+                          "env": {}, "umask": 0o22, "start": 0.0, "limits": {}}, [0, 1, 2])
+        reply, _ = relay.receive(sock)
+    assert "refused" in reply and "gone" in reply["refused"]
 
 
 def test_messages_are_bounded_and_must_be_objects():
@@ -211,3 +202,26 @@ def test_the_entry_point_imports_no_numpy_before_it_asks_a_server():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_a_server_stops_when_idle_and_when_the_installation_changes(tmp_path):
+    """Last in this module: changing the installation stops every server of it."""
+    env, info = start(tmp_path / "idle", idle="0.02")  # 1.2 s
+    assert wait_until(lambda: not running(env), 15.0)
+    assert not list((tmp_path / "idle").glob("*.sock"))
+    env, info = start(tmp_path / "changed")
+    # the package the `dfmt` script imports (site-packages when installed, not this checkout)
+    package = subprocess.run([sys.executable, "-c", "import dfmt_cli.relay as r; print(r.PACKAGE)"],
+                             cwd=tmp_path, capture_output=True, text=True, check=True).stdout
+    source = Path(package.strip()) / "version.py"
+    stat = source.stat()
+    os.utime(source, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    try:
+        dfmt("solve", PROBLEM, "--samples", "300", "--no-plot", "--out", str(tmp_path / "o"),
+             "-q", env=env, check=True)
+        assert server_of(tmp_path / "o") is None  # another identity: run here
+        assert wait_until(lambda: not list((tmp_path / "changed").glob("*.sock")), 30.0)
+    finally:
+        os.utime(source, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+        if running(env):
+            os.kill(info["pid"], signal.SIGKILL)

@@ -5,10 +5,11 @@ A server (server.py) is a process that has imported numpy, numba, scipy and matp
 loaded the compiled kernels; each command it is given runs in a fork of it, with this
 process's arguments, working directory, environment, umask, resource limits and terminal (the
 three standard file descriptors are passed over the socket), so the results are the same files,
-bit for bit (tests/test_server.py), and the ~0.8 s of start-up (imports, numba's start,
+bit for bit (tests/cli/test_server.py), and the ~0.8 s of start-up (imports, numba's start,
 loading the kernels) is paid once per server instead of once per command. Signals this
-process receives (Ctrl-C, SIGTERM, SIGHUP) are forwarded to the fork, its exit code becomes
-this process's, and if this process dies the fork is stopped.
+process receives (Ctrl-C, SIGTERM, SIGHUP, SIGQUIT) are forwarded to the fork, Ctrl-Z stops
+both, the fork's exit code becomes this process's, and if this process dies the fork is
+stopped.
 
 This module imports only the standard library: it runs before anything heavy is loaded. A
 server is used only when its socket sits in a directory of this user's that nobody else can
@@ -48,6 +49,7 @@ LIMITS = ("RLIMIT_AS", "RLIMIT_DATA", "RLIMIT_FSIZE", "RLIMIT_NOFILE", "RLIMIT_C
           "RLIMIT_CORE")
 FORWARDED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
 MAX_MESSAGE = 1 << 20  # bytes: a request is an argv and an environment
+_REPLY_TIMEOUT = 30.0  # seconds for a server to fork and answer (it does in milliseconds)
 _HEADER = struct.Struct("!I")
 # the environment as the user gave it: dfmt sets variables of its own later (pages.py, jit.py)
 ENVIRONMENT = dict(os.environ)
@@ -178,9 +180,14 @@ def relay(argv: list[str]) -> int | None:
     with sock:
         try:
             send(sock, request(argv), [0, 1, 2])
+            # the fork's first word; a client that gave up sooner could run the command beside
+            # a fork that was about to (closing the socket ends a fork: fork._watch)
+            sock.settimeout(_REPLY_TIMEOUT)
             reply, _ = receive(sock)
         except (OSError, ValueError):
             return None
+        except KeyboardInterrupt:  # Ctrl-C before the fork's pid came: closing ends it
+            return 130
         if not reply or "pid" not in reply:
             return None  # refused (or gone): nothing has run yet
         return _wait(sock, int(reply["pid"]))

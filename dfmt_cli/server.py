@@ -248,15 +248,24 @@ class Server:
                         print("the installation or its environment changed: stopping",
                               flush=True)
                         break
+                    if not self._socket_is_ours():  # removed (a temporary-file cleaner)
+                        print("the socket is gone: stopping", flush=True)
+                        break
         finally:
             self._close()
 
     def _stop_on_signal(self, signum: int, frame: object) -> None:
         self.stopping = True
 
+    def _socket_is_ours(self) -> bool:
+        try:
+            return os.stat(self.path).st_ino == self.inode
+        except OSError:
+            return False
+
     def _close(self) -> None:
-        with contextlib.suppress(OSError):
-            if os.stat(self.path).st_ino == self.inode:  # still ours, not a successor's
+        if self._socket_is_ours():  # not a successor's
+            with contextlib.suppress(OSError):
                 self.path.unlink()
         self.listener.close()
 

@@ -171,6 +171,21 @@ def test_stop_ends_the_server_and_its_socket(tmp_path):
     assert server_of(tmp_path / "o") is None
 
 
+def test_a_server_whose_socket_is_removed_stops(tmp_path):
+    _, info = start(tmp_path / "s")
+    Path(info["socket"]).unlink()
+    assert wait_until(lambda: not _alive(info["pid"]), 20.0)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as fh:  # a zombie (reaped by nobody here) has stopped
+        return fh.read().split(")")[-1].split()[0] != "Z"
+
+
 def test_a_request_the_fork_cannot_take_on_is_refused_before_anything_runs(served, tmp_path):
     """The client then runs the command itself (relay.relay returns None)."""
     _, info = served

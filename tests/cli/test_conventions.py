@@ -21,7 +21,7 @@ from dfmt_cli.world.settings import SETTINGS
 
 runner = CliRunner()
 COMMANDS = ["solve", "verify", "export", "cache build", "cache info", "bench", "bench-cache",
-            "bench-steering"]
+            "bench-steering", "server start", "server stop", "server status", "server run"]
 WIDE = {"COLUMNS": "250"}
 
 
@@ -48,7 +48,7 @@ def test_every_command_help_shows_its_defaults_and_ends_with_an_example(command)
     blocks = re.split(r"\n│ (?=--)", text)
     for block in blocks[1:]:
         name = block.split()[0]
-        if name in ("--help", "--force", "--quiet", "--json", "--quick", "--version"):
+        if name in ("--help", "--force", "--quiet", "--json", "--quick", "--version", "--all"):
             continue
         assert "[default:" in block, f"{command} {name} shows no default"
 

@@ -144,3 +144,11 @@ def test_the_readme_api_example_runs_as_written(tmp_path, capsys):
     assert "start lies in collision" in printed and printed.startswith("cost ")
     assert sorted(p.name for p in (tmp_path / "outputs" / "pillar").iterdir()) == [
         "plot.png", "timeseries.png", "trajectory.json"]
+
+
+def test_the_dfmt_0_1_module_paths_still_import_and_leave_the_api_alone():
+    import dfmt_cli.solve  # noqa: F401  (a module path; `dfmt_cli.solve` stays the function)
+    from dfmt_cli.problem_io import load_problem
+    from dfmt_cli.solve import solve
+
+    assert dfmt.solve is solve and dfmt.load_problem is load_problem and callable(dfmt.solve)

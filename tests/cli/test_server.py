@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -101,6 +102,51 @@ def test_a_served_command_writes_the_same_files_as_the_command_run_alone(served,
         assert (a / "plot.png").read_bytes() == (b / "plot.png").read_bytes()
         assert (a / "timeseries.png").read_bytes() == (b / "timeseries.png").read_bytes()
     assert running(env)[0]["commands"] >= 3
+
+
+def test_a_served_command_counts_its_time_from_its_own_start(served, tmp_path):
+    """The wall record counts from the client's start, not the server's."""
+    env, _ = served
+    t0 = time.monotonic()
+    dfmt("solve", PROBLEM, "--samples", "300", "--no-plot", "--out", str(tmp_path), "-q",
+         env=env, check=True)
+    elapsed = time.monotonic() - t0
+    wall = json.loads((tmp_path / "trajectory.json").read_text())["wall"]
+    assert 0 <= wall["startup"] <= wall["before_writing"] <= elapsed
+
+
+def test_on_a_terminal_the_served_command_prints_as_it_would_alone(served, tmp_path):
+    """Colours and the terminal's width come from the client's terminal, not the server's
+    log: the consoles are opened again in the fork."""
+    import pty
+
+    env, _ = served
+    outputs = []
+    for name, extra in (("served", {}), ("here", {"DFMT_SERVER": "off"})):
+        master, slave = pty.openpty()
+        process = subprocess.Popen([str(DFMT), "solve", PROBLEM, "--samples", "300", "--no-plot",
+                                    "--out", str(tmp_path / name)], stdin=slave, stdout=slave,
+                                   stderr=slave, env={**env, **extra, "TERM": "xterm"})
+        os.close(slave)
+        chunks = []
+        while True:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:  # the terminal closed with the process
+                break
+            if not chunk:
+                break
+            chunks.append(chunk)
+        os.close(master)
+        assert process.wait(timeout=120) == 0
+        outputs.append(b"".join(chunks).decode(errors="replace"))
+    served_text, here_text = outputs
+    assert "\x1b[" in here_text and "\x1b[" in served_text
+    def labels(text: str) -> list[str]:  # the summary's bold row labels, in order
+        return re.findall(r"\x1b\[1m([a-z]+) *\x1b\[0m", text)
+
+    assert labels(served_text) == labels(here_text)
+    assert {"problem", "status", "cost", "wall", "wrote"} <= set(labels(served_text))
 
 
 def test_errors_keep_their_one_line_and_exit_code(served, tmp_path):

@@ -117,31 +117,32 @@ def send(sock: socket.socket, message: dict[str, Any], fds: list[int] | None = N
 
 def receive(sock: socket.socket, max_fds: int = 0) -> tuple[dict[str, Any] | None, list[int]]:
     """The next message and the file descriptors sent with it; (None, []) at the end of the
-    stream. A message over MAX_MESSAGE bytes or not a JSON object raises ValueError."""
-    if max_fds:
-        data, fds, _, _ = socket.recv_fds(sock, 65536, max_fds)
+    stream. A message over MAX_MESSAGE bytes or not a JSON object raises ValueError. Reads
+    exactly one message: the fork's pid and its exit code may arrive back to back."""
+    if max_fds:  # the descriptors come with the message's first bytes
+        head, fds, _, _ = socket.recv_fds(sock, _HEADER.size, max_fds)
     else:
-        data, fds = sock.recv(65536), []
-    if not data:
+        head, fds = sock.recv(_HEADER.size), []
+    if not head:
         return None, fds
-    while len(data) < _HEADER.size:
-        more = sock.recv(_HEADER.size - len(data))
-        if not more:
-            raise ValueError("a truncated message")
-        data += more
-    (size,) = _HEADER.unpack(data[:_HEADER.size])
+    head += _exactly(sock, _HEADER.size - len(head))
+    (size,) = _HEADER.unpack(head)
     if size > MAX_MESSAGE:
         raise ValueError(f"a message of {size} bytes")
-    body = bytearray(data[_HEADER.size:])
-    while len(body) < size:
-        more = sock.recv(min(65536, size - len(body)))
-        if not more:
-            raise ValueError("a truncated message")
-        body += more
-    message = json.loads(bytes(body[:size]))
+    message = json.loads(_exactly(sock, size))
     if not isinstance(message, dict):
         raise ValueError("a message that is not an object")
     return message, fds
+
+
+def _exactly(sock: socket.socket, count: int) -> bytes:
+    data = bytearray()
+    while len(data) < count:
+        more = sock.recv(min(65536, count - len(data)))
+        if not more:
+            raise ValueError("a truncated message")
+        data += more
+    return bytes(data)
 
 
 def connect(path: Path, timeout: float = 2.0) -> socket.socket | None:

@@ -29,7 +29,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -86,7 +86,7 @@ def status() -> list[ServerStatus]:
         return []
     own = relay.identity()
     found = [s for path in sorted(directory.glob("*.sock")) if (s := _ask(path)) is not None]
-    found = [ServerStatus(**{**s.to_dict(), "current": s.identity == own}) for s in found]
+    found = [replace(s, current=s.identity == own) for s in found]
     return sorted(found, key=lambda s: not s.current)
 
 
@@ -103,8 +103,7 @@ def stop(everyone: bool = False) -> list[ServerStatus]:
 def start(idle_minutes: float = 60.0) -> tuple[ServerStatus, bool]:
     """This identity's server, started in the background unless it runs already; whether it
     was started now. Waits until it is ready (warm-up done)."""
-    if not idle_minutes >= 0:  # NaN too
-        raise DfmtError(f"must be ≥ 0 minutes (0: never), got {idle_minutes:g}", field="--idle")
+    _check_idle(idle_minutes)
     path = relay.socket_path()
     running = _ask(path)
     if running is not None:
@@ -130,6 +129,11 @@ def start(idle_minutes: float = 60.0) -> tuple[ServerStatus, bool]:
         time.sleep(0.1)
     process.terminate()
     raise DfmtError(f"the server was not ready after {_READY_TIMEOUT:g} s (log: {log})")
+
+
+def _check_idle(minutes: float) -> None:
+    if not minutes >= 0:  # NaN too
+        raise DfmtError(f"must be ≥ 0 minutes (0: never), got {minutes:g}", field="--idle")
 
 
 def _private_directory() -> Path:
@@ -160,6 +164,7 @@ def serve(idle_minutes: float = 60.0, expected: str | None = None) -> None:
     `expected`: the identity its starter computed (a server that would not serve its starter
     stops at once)."""
     t0 = clock.start()
+    _check_idle(idle_minutes)
     ident = relay.identity()
     if expected is not None and ident != expected:
         raise SystemExit(f"this process's identity {ident} is not its starter's {expected}")
@@ -167,7 +172,7 @@ def serve(idle_minutes: float = 60.0, expected: str | None = None) -> None:
 
     small_pages()
     _warm_up()
-    path = relay.server_directory() / f"{ident}.sock"
+    path = relay.socket_path(ident)
     _private_directory()
     listener = _listen(path)
     if listener is None:

@@ -168,6 +168,53 @@ def _long_solve(env: dict[str, str], out: Path) -> subprocess.Popen:
     return process
 
 
+def test_the_fork_takes_on_the_clients_resource_limits(served, tmp_path):
+    """A file-size limit of the client's stops the served command's writes as it would stop
+    its own."""
+    import resource
+
+    env, _ = served
+
+    def small_files() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4096, resource.getrlimit(
+            resource.RLIMIT_FSIZE)[1]))
+
+    for extra in ({}, {"DFMT_SERVER": "off"}):
+        done = subprocess.run([str(DFMT), "solve", PROBLEM, "--samples", "300", "--no-plot",
+                               "--out", str(tmp_path / str(len(extra)))],
+                              env={**env, **extra}, capture_output=True, text=True,
+                              preexec_fn=small_files, timeout=600)
+        assert done.returncode == 2 and "File too large" in done.stderr, done.stderr
+
+
+def test_invalid_idle_times_are_refused(tmp_path):
+    env = environment(tmp_path)
+    for args in (["start", "--idle", "-1"], ["run", "--idle", "nan"]):
+        done = dfmt("server", *args, env=env)
+        assert done.returncode == 2
+        assert done.stderr.startswith("error: --idle must be ≥ 0 minutes") and (
+            done.stderr.count("\n") == 1)
+
+
+def _state(pid: int) -> str:
+    with open(f"/proc/{pid}/stat") as fh:
+        return fh.read().split(")")[-1].split()[0]
+
+
+def test_ctrl_z_suspends_the_served_command_with_its_client(served, tmp_path):
+    env, info = served
+    process = _long_solve(env, tmp_path / "out")
+    server = info["pid"]
+    with open(f"/proc/{server}/task/{server}/children") as fh:
+        (fork_pid,) = [int(p) for p in fh.read().split()]
+    process.send_signal(signal.SIGTSTP)
+    assert wait_until(lambda: _state(process.pid) == "T" and _state(fork_pid) == "T", 10.0)
+    process.send_signal(signal.SIGCONT)
+    assert wait_until(lambda: _state(fork_pid) != "T", 10.0)
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=60) == 130
+
+
 def test_ctrl_c_stops_the_served_command_and_leaves_nothing(served, tmp_path):
     env, _ = served
     process = _long_solve(env, tmp_path / "out")
@@ -252,9 +299,11 @@ def test_messages_are_bounded_and_must_be_objects():
             with pytest.raises(ValueError):
                 relay.receive(b)
     a, b = socket.socketpair()
-    with a, b:
+    with a, b:  # back to back (a fork's pid, then its exit code): each read on its own
         relay.send(a, {"x": "y" * 200_000})
+        relay.send(a, {"exit": 3})
         assert relay.receive(b)[0] == {"x": "y" * 200_000}
+        assert relay.receive(b)[0] == {"exit": 3}
 
 
 def test_the_entry_point_imports_no_numpy_before_it_asks_a_server():

@@ -1,8 +1,11 @@
 """Shared test helpers: systems that exercise different parts of the steering math, and the
-independent Van Loan reference (dfmt_cli.dynamics.reference, which the planner never uses)."""
+independent Van Loan reference (dfmt_cli.dynamics.reference, which the planner never uses), in
+float64 and in 60-digit arithmetic (mpmath) for pairs whose Gramian float64 cannot invert
+accurately."""
 
 from __future__ import annotations
 
+import mpmath
 import numpy as np
 
 from dfmt_cli import System, presets
@@ -43,4 +46,32 @@ def van_loan_cost(system: System, x0: np.ndarray, x1: np.ndarray, tau: float) ->
     return van_loan_cost_of(system.A, system.B, system.c, system.R, x0, x1, tau)
 
 
-__all__ = ["SYSTEMS", "random_controllable", "unstable_system", "van_loan", "van_loan_cost"]
+def precise_van_loan_cost(system: System, x0: np.ndarray, x1: np.ndarray, tau: float,
+                          digits: int = 60) -> float:
+    """c(τ) (eqn optc) by Van Loan's block exponentials in `digits`-digit arithmetic.
+
+    The float64 route loses about log10 cond G(τ) digits: at cond G = 4·10⁹ (a random 4-state
+    system with one input, τ = 3) scipy's expm and solve gave a cost 8·10⁻⁸ off while the
+    planner's was within 3·10⁻¹²; with 60 digits the reference stays exact to far below
+    float64's rounding up to cond G ~ 10⁴⁰. The float64 inputs convert to it exactly."""
+    with mpmath.workdps(digits):
+        A, B, R = (mpmath.matrix(np.asarray(a, dtype=float).tolist())
+                   for a in (system.A, system.B, system.R))
+        n, t = A.rows, mpmath.mpf(float(tau))
+        H = mpmath.zeros(2 * n, 2 * n)
+        BRB = B * mpmath.inverse(R) * B.T
+        Hc = mpmath.zeros(n + 1, n + 1)
+        for i in range(n):
+            for j in range(n):
+                H[i, j], H[i, n + j], H[n + i, n + j] = -A[i, j], BRB[i, j], A[j, i]
+                Hc[i, j] = A[i, j]
+            Hc[i, n] = mpmath.mpf(float(system.c[i]))
+        E, Ec = mpmath.expm(H * t), mpmath.expm(Hc * t)
+        G = E[n:, n:].T * E[:n, n:]  # Van Loan: G(τ) = E₂₂ᵀ E₁₂
+        e = mpmath.matrix(np.asarray(x1, dtype=float).tolist()) - Ec[:n, :n] * mpmath.matrix(
+            np.asarray(x0, dtype=float).tolist()) - Ec[:n, n]
+        return float(t + (e.T * mpmath.lu_solve(G, e))[0])
+
+
+__all__ = ["SYSTEMS", "precise_van_loan_cost", "random_controllable", "unstable_system",
+           "van_loan", "van_loan_cost"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import simpson, solve_ivp
 from scipy.interpolate import CubicSpline
@@ -24,7 +24,7 @@ from dfmt_cli import (
 from dfmt_cli.dynamics.global_search import global_tau_star as general_tau_star
 from dfmt_cli.dynamics.trajectory import initial_costates
 
-from ..helpers import random_controllable, van_loan_cost
+from ..helpers import precise_van_loan_cost, random_controllable, van_loan_cost
 
 TAU_MAX = 4.0
 
@@ -84,7 +84,7 @@ def test_tau_star_is_a_global_minimiser_no_grid_time_does_better(any_system):
         assert 0 < taus[i] <= TAU_MAX
         # and the reported cost is the cost at the reported time
         assert costs[i] == pytest.approx(van_loan_cost(any_system, x0[i], x1[i], taus[i]),
-                                         rel=1e-9)
+                                         rel=1e-8)
 
 
 def test_one_dimensional_double_integrator_unit_value():
@@ -207,6 +207,8 @@ def test_chain_concatenates_connections_and_samples_every_waypoint():
 
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(2, 4), m=st.integers(1, 2))
+@example(seed=80, n=4, m=1).via("cond G(τ*) = 4·10⁹: float64's Van Loan is 8·10⁻⁸ off")
+@example(seed=252, n=4, m=1).via("cond G(τ*) = 4·10¹⁸ at an interior τ* = 0.118")
 def test_property_tau_star_never_loses_to_a_grid_for_random_systems(seed, n, m):
     try:
         s = random_controllable(seed, n=n, m=m)
@@ -220,9 +222,12 @@ def test_property_tau_star_never_loses_to_a_grid_for_random_systems(seed, n, m):
         c = fixed_time_cost(s, np.repeat(x0[i:i + 1], grid.size, 0),
                             np.repeat(x1[i:i + 1], grid.size, 0), grid)
         assert costs[i] <= c.min() * (1 + 1e-9)
-        # a real connection: τ* in (0, 3] and the cost is the Van Loan cost at that τ
+        # a real connection: τ* in (0, 3] and the cost is the Van Loan cost at that τ, in 60
+        # digits: one-input draws reach cond G(τ) ~ 10¹⁸, where float64's Van Loan is off by up
+        # to 10⁻⁵ while the planner stays within 2·10⁻¹⁰ (tests/helpers.py)
         assert 0 < taus[i] <= 3.0 and costs[i] > taus[i]
-        assert costs[i] == pytest.approx(van_loan_cost(s, x0[i], x1[i], taus[i]), rel=1e-8)
+        assert costs[i] == pytest.approx(precise_van_loan_cost(s, x0[i], x1[i], taus[i]),
+                                         rel=1e-8)
 
 
 def test_rollouts_are_bit_identical_in_any_batch(any_system):

@@ -1,8 +1,8 @@
 """A static k-d tree with ball queries, compiled: the spatial index behind the Near sets.
 
 Built once per point set (median splits on the widest coordinate, leaves of at most `_LEAF`
-points, the points copied in tree order and by coordinate, so a leaf is a few contiguous
-vector scans; node boxes as centre and half-width, so the distance to a box is branch-light);
+points, the points copied in tree order and by coordinate, so a leaf's points lie together in
+memory; node boxes as centre and half-width, so the distance to a box is branch-light);
 queried from compiled loops, a few balls per traversal, so the candidate search of
 neighbours_jit.py never returns to Python. A query reports every point within any of its
 balls (‖p − c_q‖² ≤ r_q²), whatever the tree's shape, so the results do not depend on how the
@@ -116,57 +116,59 @@ def build(points: NDArray, perm: NDArray, tpoints: NDArray, mid: NDArray, half: 
 
 
 @kernel
+def _near(mid: NDArray, half: NDArray, node: int, centres: NDArray, r2: NDArray) -> bool:
+    """Whether some ball (centres[q], √r2[q]) meets the node's box."""
+    Q, D = centres.shape
+    for q in range(Q):  # the squared distance from a centre to the node's box
+        gap = 0.0
+        for d in range(D):
+            t = abs(centres[q, d] - mid[node, d]) - half[node, d]
+            if t > 0.0:
+                gap += t * t
+        if gap <= r2[q]:
+            return True
+    return False
+
+
+@kernel
 def query(tpoints: NDArray, perm: NDArray, mid: NDArray, half: NDArray, start: NDArray,
           end: NDArray, left: NDArray, centres: NDArray, r2: NDArray, stack: NDArray,
           out: NDArray, count: int) -> int:
     """Append to out[count:] the index of every point within √r2[q] of some centres[q]
     (centres (Q, D)), each once; returns the new count (out must have room for all points;
-    stack, scratch of 2·depth + 2 entries)."""
+    stack, scratch of depth + 2 entries).
+
+    Children are tested before they are pushed (a rejected node costs no stack round trip),
+    and a leaf point's balls are tried until one holds it: 8 % less time than pushing every
+    child and testing every point against every ball (the maze's Near search, N = 6000), for
+    the same points in the same order (right child first, a leaf's points in tree order)."""
     Q, D = centres.shape
-    dist = np.empty(_LEAF)
-    inside = np.empty(_LEAF, dtype=np.bool_)
+    if not _near(mid, half, 0, centres, r2):
+        return count
     stack[0] = 0
     top = 1
     while top:
         top -= 1
         node = stack[top]
-        near = False
-        for q in range(Q):  # the squared distance from a centre to the node's box
-            gap = 0.0
-            for d in range(D):
-                t = abs(centres[q, d] - mid[node, d]) - half[node, d]
-                if t > 0.0:
-                    gap += t * t
-            if gap <= r2[q]:
-                near = True
-                break
-        if not near:
-            continue
         child = left[node]
         if child >= 0:
-            stack[top] = child
-            stack[top + 1] = child + 1
-            top += 2
+            if _near(mid, half, child, centres, r2):
+                stack[top] = child
+                top += 1
+            if _near(mid, half, child + 1, centres, r2):
+                stack[top] = child + 1
+                top += 1
             continue
-        lo, hi = start[node], end[node]
-        for i in range(lo, hi):
-            inside[i - lo] = False
-        for q in range(Q):  # coordinate by coordinate: contiguous loops the CPU vectorises
-            for i in range(lo, hi):
-                dist[i - lo] = 0.0
-            for d in range(D):
-                cd = centres[q, d]
-                row = tpoints[d]
-                for i in range(lo, hi):
-                    u = row[i] - cd
-                    dist[i - lo] += u * u
-            rq = r2[q]
-            for i in range(lo, hi):
-                inside[i - lo] |= dist[i - lo] <= rq
-        for i in range(lo, hi):
-            if inside[i - lo]:
-                out[count] = perm[i]
-                count += 1
+        for i in range(start[node], end[node]):
+            for q in range(Q):
+                gap = 0.0
+                for d in range(D):
+                    u = tpoints[d, i] - centres[q, d]
+                    gap += u * u
+                if gap <= r2[q]:
+                    out[count] = perm[i]
+                    count += 1
+                    break
     return count
 
 

@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from . import compiling
 from .clock import since_start
 from .errors import DfmtError
 from .files import LOCK_NAME, default_output, exclusive, refuse_overwrite, remove_stale
@@ -57,6 +58,7 @@ def solve_file(path: Path, overrides: Mapping[str, object], *, cache: Path | Non
     `out` (default outputs/<name>/); an earlier result is refused before any work unless
     `force`. A run that cannot fit `max_memory` (limits.py) is refused before it starts."""
     started = since_start()  # the interpreter and the imports, before any work
+    compiled = compiling.seconds()  # a server's fork inherits its warm-up's
     limit = memory_limit(max_memory)
     problem = problem_with(path, overrides)
     loaded = since_start()
@@ -85,7 +87,8 @@ def solve_file(path: Path, overrides: Mapping[str, object], *, cache: Path | Non
             result = replace(result, notes=(*result.notes, "--samples is not used with a time "
                                             "limit: the anytime solve grows N itself"))
         # the whole command as the clock saw it: start-up, then up to writing the results
-        result.wall.update(startup=started, kernels=kernels, before_writing=since_start())
+        result.wall.update(startup=started, kernels=kernels, before_writing=since_start(),
+                           compiling=compiling.seconds() - compiled)
         return SolveOutcome(result, write_outputs(result, directory, plot=plot, force=True))
 
 

@@ -30,6 +30,7 @@ from rich.progress import Progress as RichProgress
 from rich.table import Table
 from rich.text import Text
 
+from . import compiling
 from .clock import since_start
 from .files import plain
 from .planning.planners import connection_label, variant_label
@@ -107,16 +108,28 @@ def progress_display(description: str = "starting") -> Iterator[Progress]:
         return
     columns = [SpinnerColumn(), TextColumn("{task.description}"), BarColumn(bar_width=24),
                TextColumn("{task.fields[count]}"), TimeElapsedColumn(), _Remaining()]
+    shown = {"message": description, "compiling": False}
+
+    def describe() -> str:  # what the line says it waits for (compiling.py)
+        return escape(shown["message"] + (" · compiling kernels (once per install)"
+                                           if shown["compiling"] else ""))
+
     with RichProgress(*columns, console=err_console, transient=True) as bar:
-        task = bar.add_task(escape(description), total=None, count="")
+        task = bar.add_task(describe(), total=None, count="")
 
         def report(message: str, done: int | None = None, total: int | None = None) -> None:
             counted = done is not None and total is not None
-            bar.update(task, description=escape(message), total=total if counted else None,
+            shown["message"] = message
+            bar.update(task, description=describe(), total=total if counted else None,
                        completed=done if counted else 0,
                        count=f"{done:,}/{total:,}" if counted else "")
 
-        yield report
+        def compiles(started: bool) -> None:
+            shown["compiling"] = started
+            bar.update(task, description=describe())
+
+        with compiling.watching(compiles):
+            yield report
 
 
 def _table() -> Table:
@@ -219,10 +232,14 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
         served = served_by()
         start = (f"start-up and imports {result.wall['startup']:.2f}s" if served is None else
                  f"start-up {result.wall['startup']:.2f}s (run by dfmt server {served})")
+        compiled = result.wall.get("compiling", 0.0)
         table.add_row("wall", f"{since_start():.2f}s for the whole command: {start}, "
                               f"loading the compiled kernels "
                               f"{result.wall['kernels']:.2f}s, then {solving}, then writing "
-                              f"{since_start() - result.wall['before_writing']:.2f}s")
+                              f"{since_start() - result.wall['before_writing']:.2f}s"
+                              + (f"; {compiled:.2f}s of it compiling kernels (the first run "
+                                 f"after an install or upgrade: later runs load them)"
+                                 if compiled >= 0.005 else ""))
     c = result.counts
     table.add_row("counts", f"{c['edges']:,} edges, {c['cost_evaluations']:,} cost evaluations, "
                             f"{c['collision_checks']:,} collision checks, tree {c['tree_size']:,}"

@@ -80,6 +80,23 @@ def _use_cache_directory() -> None:
 _use_cache_directory()
 
 from numba import njit  # noqa: E402  (after the cache directory is chosen)
+from numba.core import event  # noqa: E402
+
+from . import compiling  # noqa: E402
+
+
+class _Compilations(event.Listener):
+    """numba's compilations (not its cache loads), forwarded to compiling.py."""
+
+    def on_start(self, event: event.Event) -> None:
+        compiling.begin()
+
+    def on_end(self, event: event.Event) -> None:
+        compiling.end()
+
+
+# before any kernel compiles: the seconds a first run spends compiling are reported apart
+event.register("numba:compile", _Compilations())
 
 # cache: compiled once per install (and per change of the kernels); nogil: blocks of pairs run
 # on threads (threads.map_blocks); error_model numpy: a division by zero gives inf or nan, as

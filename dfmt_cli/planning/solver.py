@@ -101,8 +101,9 @@ class SolveResult:
     counts: dict[str, int]
     notes: tuple[str, ...] = field(default=())
     # seconds of the whole command, when a command ran it: from the process's start to the
-    # problem's loading ("startup"), numba's one-time start-up ("kernels") and from the start
-    # to the writing of the results ("before_writing")
+    # problem's loading ("startup"), numba's one-time start-up ("kernels"), from the start
+    # to the writing of the results ("before_writing"), and how much of the command compiled
+    # kernels ("compiling": the first run after an install or upgrade; compiling.py)
     wall: dict[str, float] = field(default_factory=dict)
     closest: Closest | None = None
     # with a time limit: the batches, which one was returned, why planning stopped

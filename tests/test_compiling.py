@@ -1,0 +1,119 @@
+"""A first run says where its seconds went: compiling kernels is counted apart from loading
+them from the cache, once per outermost compilation, and shown by `dfmt solve`."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+from numba import njit
+from rich.console import Console
+from typer.testing import CliRunner
+
+import dfmt_cli.commands
+from dfmt_cli import (
+    compiling,
+    display,
+    jit,  # noqa: F401  (registers the numba:compile listener)
+)
+from dfmt_cli.cli import app
+
+runner = CliRunner()
+
+
+def fresh_kernels():
+    """Two kernels never compiled before, the outer calling the inner."""
+    @njit(cache=False)
+    def inner(x):
+        return x * 2.0
+
+    @njit(cache=False)
+    def outer(x):
+        return inner(x) + 1.0
+
+    return outer
+
+
+def test_a_compilation_counts_once_with_the_kernels_it_compiles_inside_it():
+    outer = fresh_kernels()
+    events = []
+    before = compiling.seconds()
+    with compiling.watching(events.append):
+        assert outer(1.0) == 3.0
+        after_first = compiling.seconds()
+        outer(2.0)  # compiled already: nothing to count
+    assert events == [True, False]  # the inner kernel compiled inside the outer's compilation
+    assert after_first > before
+    assert compiling.seconds() == after_first
+
+
+def test_a_kernel_loaded_from_the_cache_is_not_compiling(tmp_path):
+    module = tmp_path / "cached_kernel.py"
+    module.write_text(textwrap.dedent("""
+        from dfmt_cli.jit import kernel
+        from dfmt_cli import compiling
+
+        @kernel
+        def triple(x):
+            return 3.0 * x
+
+        before = compiling.seconds()
+        triple(1.0)
+        print(compiling.seconds() - before)
+    """))
+    env = dict(os.environ, DFMT_KERNEL_CACHE=str(tmp_path / "cache"),
+               PYTHONPATH=os.pathsep.join([str(tmp_path), os.getcwd()]))
+    first, second = (float(subprocess.run([sys.executable, str(module)], env=env, check=True,
+                                          capture_output=True, text=True).stdout)
+                     for _ in range(2))
+    assert first > 0.0  # compiled, then written to the cache
+    assert second == 0.0  # loaded from it
+
+
+def test_solve_reports_the_seconds_it_spent_compiling(tmp_path, monkeypatch):
+    """A solve that compiles (here: a kernel compiled inside the command, as on a first run)
+    records it in trajectory.json and says so on its wall line; one that only loads kernels
+    records zero and does not."""
+    def run(out: Path) -> tuple[str, dict]:
+        res = runner.invoke(app, ["solve", "problems/free_di2.yaml", "--samples", "150",
+                                  "--no-plot", "--out", str(out)], catch_exceptions=False)
+        assert res.exit_code == 0, res.output
+        return res.output, json.loads((out / "trajectory.json").read_text())["wall"]
+
+    run(tmp_path / "warm")  # every kernel the solve needs is loaded (or compiled) by now
+    text, wall = run(tmp_path / "loaded")
+    assert wall["compiling"] == 0.0 and "compiling kernels" not in text
+    real_solve = dfmt_cli.commands.solve
+
+    def solve_after_compiling(*args, **kwargs):
+        fresh_kernels()(1.0)
+        return real_solve(*args, **kwargs)
+
+    monkeypatch.setattr(dfmt_cli.commands, "solve", solve_after_compiling)
+    text, wall = run(tmp_path / "compiled")
+    assert wall["compiling"] > 0.0
+    assert "compiling kernels" in " ".join(text.split())
+    assert wall["compiling"] <= wall["before_writing"]
+
+
+def test_the_progress_line_says_when_it_waits_for_a_compilation(monkeypatch):
+    screen = io.StringIO()
+    monkeypatch.setitem(display._mode, "quiet", False)
+    monkeypatch.setattr(display, "err_console", Console(file=screen, force_terminal=True,
+                                                        width=160))
+    with display.progress_display() as progress:
+        progress("choosing the cost threshold")
+        compiling.begin()  # what numba's numba:compile event does (first test)
+        time.sleep(0.4)  # the line refreshes ten times a second
+        compiling.end()
+        during = screen.getvalue()
+        time.sleep(0.4)
+    after = screen.getvalue()[len(during):]
+    assert "choosing the cost threshold · compiling kernels" in during
+    assert "choosing the cost threshold" in after and "compiling kernels" not in after

@@ -21,8 +21,11 @@ def _pm(mean: float, se: float, digits: int = 4) -> str:
 
 def bench_summary(outcome: Any) -> None:
     cfg = outcome.config
+    compiled = [float(r["time_compiling"]) for r in outcome.rows
+                if r.get("time_compiling") not in (None, "") and float(r["time_compiling"]) > 0]
     if not display.show({"problem": outcome.problem, "directory": str(outcome.directory),
                   "rows": len(outcome.rows), "crashed": len(outcome.crashed),
+                  "compiling_seconds": sum(compiled),
                   "wall_seconds": outcome.wall_seconds, "summary": outcome.summary,
                   "budgets": outcome.budgets,
                   "planner_arena": str(outcome.planner_arena) if outcome.planner_arena else None}):
@@ -44,6 +47,11 @@ def bench_summary(outcome: Any) -> None:
     for r in outcome.crashed[:5]:
         display.err_console.print(f"[red]crash[/] {r['variant']} N={r['N']} run {r['run']}: "
                           f"{escape(str(r['error']))}")
+    if sum(compiled) >= 0.005:  # the first run after an install or upgrade (compiling.py)
+        display.emit(escape(f"note: {len(compiled)} of the {len(outcome.rows)} solves compiled "
+                            f"kernels ({sum(compiled):.2f} s in all, runs.csv time_compiling), "
+                            f"and their times include it: run the bench again for the times "
+                            f"of compiled code"))
     arena = f"; Planner Arena database {outcome.planner_arena}" if outcome.planner_arena else ""
     display.emit(escape(f"wrote {len(outcome.rows)} rows to {outcome.directory / 'runs.csv'}, "
                  f"summaries and figures in {outcome.directory}{arena}"))

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import compiling
 from ..errors import DfmtError
 from ..planning.planners import variant_label
 from ..progress import Progress, silent
@@ -58,7 +59,7 @@ RUN_COLUMNS = ["variant", "algorithm", "termination", "connection", "cache", "N"
                *(f"time_{p}" for p in PHASES),
                "cost_evaluations", "collision_checks", "collision_edges_checked",
                "nodes_expanded", "tree_size", "peak_memory_mb", "workers", "threads", "error",
-               "k0", "time_limit", "found_at", "batches"]
+               "k0", "time_limit", "found_at", "batches", "time_compiling"]
 ANYTIME = "+anytime"
 
 
@@ -178,6 +179,7 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
                cache=job.cache, N=job.N, run=job.run, seed=job.seed, workers=workers,
                threads=thread_count(), success=False)
     reset_peak()
+    compiled = compiling.seconds()
     t0 = time.perf_counter()
     row.update(k0="" if job.k0 is None else job.k0,
                time_limit="" if job.time_limit is None else job.time_limit)
@@ -222,6 +224,8 @@ def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
         row["error"] = (f"crashed: {type(exc).__name__}: {exc} "
                         f"({Path(last.filename).name}:{last.lineno})")
     row["peak_memory_mb"] = peak_rss_mb()
+    # a worker's first solves after an install compile kernels, inside their times (compiling.py)
+    row["time_compiling"] = compiling.seconds() - compiled
     return row
 
 

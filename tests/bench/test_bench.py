@@ -194,3 +194,31 @@ def test_with_refine_each_row_records_the_planners_cost_and_the_shortcut_one(tmp
                if b["success"] == "True")
     record = json.loads((tmp_path / "short" / "summary.json").read_text())
     assert record["planner"]["refine"] == "shortcut"
+
+
+def test_solves_that_compile_kernels_say_so(tmp_path, monkeypatch):
+    """A bench's first solves after an install compile kernels inside their times: runs.csv
+    says how long (time_compiling) and the summary says which, so nobody mistakes them for
+    the planner's speed; solves of already compiled kernels record zero."""
+    from numba import njit
+
+    from dfmt_cli.planning import solver
+
+    real_solve, calls = solver.solve, []
+
+    def solve_compiling_first(*args, **kwargs):
+        if not calls:  # the first solve compiles a kernel never compiled before
+            @njit(cache=False)
+            def fresh(x):
+                return x + 1.0
+
+            fresh(1.0)
+        calls.append(1)
+        return real_solve(*args, **kwargs)
+
+    run_bench(tmp_path / "warm", "--workers", "1")  # every kernel it needs, compiled or loaded
+    monkeypatch.setattr(solver, "solve", solve_compiling_first)
+    rows, output = run_bench(tmp_path / "b", "--workers", "1")
+    compiled = [float(r["time_compiling"]) for r in rows]
+    assert compiled[0] > 0 and compiled[1:] == [0.0] * (len(rows) - 1)
+    assert f"1 of the {len(rows)} solves compiled kernels" in " ".join(output.split())

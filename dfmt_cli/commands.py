@@ -97,6 +97,7 @@ class CacheReport:
     path: Path
     cache: NeighbourCache
     bytes: int
+    compiling: float = 0.0  # seconds of the build spent compiling kernels (compiling.py)
 
     @property
     def samples(self) -> int:
@@ -113,6 +114,7 @@ def build_cache_file(path: Path, overrides: Mapping[str, object], *, out: Path |
     """`dfmt cache build`: the obstacle-independent neighbour cache of the problem's system
     and state space, written to `out` (default outputs/<name>/cache-<connection>-N<N>-seed<S>
     .npz)."""
+    compiled = compiling.seconds()
     limit = memory_limit(max_memory)
     problem = problem_with(path, overrides)
     cfg = problem.planner
@@ -131,7 +133,8 @@ def build_cache_file(path: Path, overrides: Mapping[str, object], *, out: Path |
             raise _in_file(path, err, overrides) from None
         progress(f"writing {target}")
         save_cache(cache, target)
-        return CacheReport(target, cache, target.stat().st_size)
+        return CacheReport(target, cache, target.stat().st_size,
+                           compiling.seconds() - compiled)
 
 
 def read_cache(path: Path, max_memory: str | None = None) -> NeighbourCache:

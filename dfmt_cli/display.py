@@ -293,15 +293,17 @@ def cache_built(report: Any) -> None:
     n = report.samples
     if not show({"status": "built", "path": str(report.path), "samples": n,
                   "edges": report.edges, "bytes": report.bytes,
-                  "build_seconds": meta["build_seconds"],
+                  "build_seconds": meta["build_seconds"], "compiling_seconds": report.compiling,
                   "cost_threshold": report.cache.cost_threshold, "threshold": meta["threshold"]}):
         return
     emit(escape(
         f"wrote {report.path}: {n:,} samples, {report.edges:,} edges (mean "
         f"{report.edges / n:.1f} per sample), {report.bytes / 1e6:.1f} MB "
         f"({report.bytes / n * 1000 / 1e6:.2f} MB per 1000 samples), built in "
-        f"{meta['build_seconds']:.2f} s; "
-        f"{CostThreshold(report.cache.cost_threshold, **meta['threshold']).describe()}"))
+        f"{meta['build_seconds']:.2f} s"
+        + (f" ({report.compiling:.2f} s of it compiling kernels: the first run after an install "
+           f"or upgrade)" if report.compiling >= 0.005 else "")
+        + f"; {CostThreshold(report.cache.cost_threshold, **meta['threshold']).describe()}"))
 
 
 def cache_info(cache: Any, path: Path) -> None:

@@ -117,3 +117,26 @@ def test_the_progress_line_says_when_it_waits_for_a_compilation(monkeypatch):
     after = screen.getvalue()[len(during):]
     assert "choosing the cost threshold · compiling kernels" in during
     assert "choosing the cost threshold" in after and "compiling kernels" not in after
+
+
+def test_cache_build_says_how_much_of_its_time_compiled_kernels(tmp_path, monkeypatch):
+    def build(out: Path) -> dict:
+        res = runner.invoke(app, ["cache", "build", "problems/free_di2.yaml", "--samples", "150",
+                                  "--out", str(out), "--json"], catch_exceptions=False)
+        assert res.exit_code == 0, res.output
+        return json.loads(res.output)
+
+    build(tmp_path / "warm.npz")
+    assert build(tmp_path / "loaded.npz")["compiling_seconds"] == 0.0
+    real_build = dfmt_cli.commands.build_cache
+
+    def build_after_compiling(*args, **kwargs):
+        fresh_kernels()(1.0)
+        return real_build(*args, **kwargs)
+
+    monkeypatch.setattr(dfmt_cli.commands, "build_cache", build_after_compiling)
+    record = build(tmp_path / "compiled.npz")
+    assert record["compiling_seconds"] > 0.0
+    res = runner.invoke(app, ["cache", "build", "problems/free_di2.yaml", "--samples", "150",
+                              "--out", str(tmp_path / "text.npz")], catch_exceptions=False)
+    assert res.exit_code == 0 and "s of it compiling kernels" in " ".join(res.output.split())

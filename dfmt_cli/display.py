@@ -149,6 +149,7 @@ def solve_record(result: Any, paths: list[Path]) -> dict[str, Any]:
               "segments": plan.path.size - 1 if plan.solved else 0,
               "cost_threshold": th.value, "cost_threshold_mode": th.mode,
               "counts": result.counts, "seconds": sum(result.timing.values()),
+              "compiling_seconds": result.wall.get("compiling", 0.0),
               "outputs": [str(p) for p in paths]}
     if result.verification is not None:
         record["collision_free_at_finer_resolution"] = result.verification.collision_free

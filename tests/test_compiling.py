@@ -100,6 +100,10 @@ def test_solve_reports_the_seconds_it_spent_compiling(tmp_path, monkeypatch):
     assert wall["compiling"] > 0.0
     assert "compiling kernels" in " ".join(text.split())
     assert wall["compiling"] <= wall["before_writing"]
+    res = runner.invoke(app, ["solve", "problems/free_di2.yaml", "--samples", "150",
+                              "--no-plot", "--out", str(tmp_path / "json"), "--json"],
+                        catch_exceptions=False)
+    assert res.exit_code == 0 and json.loads(res.output)["compiling_seconds"] > 0.0
 
 
 def test_the_progress_line_says_when_it_waits_for_a_compilation(monkeypatch):

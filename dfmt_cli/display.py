@@ -132,6 +132,15 @@ def progress_display(description: str = "starting") -> Iterator[Progress]:
             yield report
 
 
+def compiled_note(seconds: float) -> str:
+    """What a command says of the seconds it spent compiling kernels (compiling.py); nothing
+    when it only loaded them."""
+    if seconds < 0.005:
+        return ""
+    return (f"{seconds:.2f}s of it compiling kernels (the first run after an install or upgrade: "
+            f"later runs load them)")
+
+
 def _table() -> Table:
     table = Table(show_header=False, box=None, pad_edge=False)
     table.add_column(style="bold")
@@ -233,14 +242,12 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
         served = served_by()
         start = (f"start-up and imports {result.wall['startup']:.2f}s" if served is None else
                  f"start-up {result.wall['startup']:.2f}s (run by dfmt server {served})")
-        compiled = result.wall.get("compiling", 0.0)
+        compiled = compiled_note(result.wall.get("compiling", 0.0))
         table.add_row("wall", f"{since_start():.2f}s for the whole command: {start}, "
                               f"loading the compiled kernels "
                               f"{result.wall['kernels']:.2f}s, then {solving}, then writing "
                               f"{since_start() - result.wall['before_writing']:.2f}s"
-                              + (f"; {compiled:.2f}s of it compiling kernels (the first run "
-                                 f"after an install or upgrade: later runs load them)"
-                                 if compiled >= 0.005 else ""))
+                              + (f"; {compiled}" if compiled else ""))
     c = result.counts
     table.add_row("counts", f"{c['edges']:,} edges, {c['cost_evaluations']:,} cost evaluations, "
                             f"{c['collision_checks']:,} collision checks, tree {c['tree_size']:,}"
@@ -302,8 +309,7 @@ def cache_built(report: Any) -> None:
         f"{report.edges / n:.1f} per sample), {report.bytes / 1e6:.1f} MB "
         f"({report.bytes / n * 1000 / 1e6:.2f} MB per 1000 samples), built in "
         f"{meta['build_seconds']:.2f} s"
-        + (f" ({report.compiling:.2f} s of it compiling kernels: the first run after an install "
-           f"or upgrade)" if report.compiling >= 0.005 else "")
+        + (f" ({compiled_note(report.compiling)})" if compiled_note(report.compiling) else "")
         + f"; {CostThreshold(report.cache.cost_threshold, **meta['threshold']).describe()}"))
 
 

@@ -88,10 +88,10 @@ from . import compiling  # noqa: E402
 class _Compilations(event.Listener):
     """numba's compilations (not its cache loads), forwarded to compiling.py."""
 
-    def on_start(self, event: event.Event) -> None:
+    def on_start(self, happened: event.Event) -> None:
         compiling.begin()
 
-    def on_end(self, event: event.Event) -> None:
+    def on_end(self, happened: event.Event) -> None:
         compiling.end()
 
 

@@ -167,8 +167,25 @@ def parse_samples(text: str) -> tuple[int, ...]:
     return values
 
 
+# the (variant, cache) kinds of job this process has solved once untimed (run_job)
+_warmed: set[tuple[str, bool]] = set()
+
+
 def run_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
-    """One solve → one runs.csv row. Never raises: a crash becomes a row with its error."""
+    """One solve → one runs.csv row. Never raises: a crash becomes a row with its error.
+
+    A process's first job of each variant, cached or not, is solved once untimed before it
+    is timed, so that no timed solve pays for loading that variant's kernels (0.05–0.1 s), or
+    on the first run after an install for compiling them (30 s); a time-limited job needs no
+    such solve: the anytime solve loads its kernels before its clock starts."""
+    kind = (job.variant, job.cache)
+    if job.time_limit is None and kind not in _warmed:
+        _warmed.add(kind)
+        _solve_job(problem, job, workers)  # untimed: its row is dropped
+    return _solve_job(problem, job, workers)
+
+
+def _solve_job(problem: Problem, job: Job, workers: int) -> dict[str, Any]:
     from ..formats.cache_file import load_cache
     from ..planning.roadmap import roadmap_from_cache
     from ..planning.solver import solve

@@ -196,18 +196,17 @@ def test_with_refine_each_row_records_the_planners_cost_and_the_shortcut_one(tmp
     assert record["planner"]["refine"] == "shortcut"
 
 
-def test_solves_that_compile_kernels_say_so(tmp_path, monkeypatch):
-    """A bench's first solves after an install compile kernels inside their times: runs.csv
-    says how long (time_compiling) and the summary says which, so nobody mistakes them for
-    the planner's speed; solves of already compiled kernels record zero."""
+def _compiling_on(calls_that_compile: set[int], monkeypatch) -> list[int]:
+    """solve() made to compile a kernel never compiled before on the given calls (0-based),
+    as the first solves after an install do; returns the list that counts the calls."""
     from numba import njit
 
     from dfmt_cli.planning import solver
 
     real_solve, calls = solver.solve, []
 
-    def solve_compiling_first(*args, **kwargs):
-        if not calls:  # the first solve compiles a kernel never compiled before
+    def solve(*args, **kwargs):
+        if len(calls) in calls_that_compile:
             @njit(cache=False)
             def fresh(x):
                 return x + 1.0
@@ -216,9 +215,29 @@ def test_solves_that_compile_kernels_say_so(tmp_path, monkeypatch):
         calls.append(1)
         return real_solve(*args, **kwargs)
 
+    monkeypatch.setattr(solver, "solve", solve)
+    return calls
+
+
+def test_no_timed_solve_pays_for_compiling_or_loading_kernels(tmp_path, monkeypatch):
+    """A process solves its first job of each variant once untimed: the compiling (or the
+    first loading) of that variant's kernels happens there, not in a timed solve."""
+    monkeypatch.setattr(bench, "_warmed", set())  # as in a new worker process
+    calls = _compiling_on({0}, monkeypatch)
+    rows, output = run_bench(tmp_path / "b", "--workers", "1")
+    assert len(calls) == len(rows) + 2  # one untimed solve per variant (dfmt-opt, dprm-fixed)
+    assert [float(r["time_compiling"]) for r in rows] == [0.0] * len(rows)
+    assert "compiled kernels" not in output
+
+
+def test_timed_solves_that_compile_kernels_say_so(tmp_path, monkeypatch):
+    """Should a timed solve still compile (a kernel no earlier solve needed), runs.csv says
+    how long (time_compiling) and the summary names it, so nobody mistakes it for the
+    planner's speed."""
     run_bench(tmp_path / "warm", "--workers", "1")  # every kernel it needs, compiled or loaded
-    monkeypatch.setattr(solver, "solve", solve_compiling_first)
+    rows_per_bench = 8  # N × variants × runs
+    _compiling_on({rows_per_bench - 1}, monkeypatch)  # the last solve of the bench
     rows, output = run_bench(tmp_path / "b", "--workers", "1")
     compiled = [float(r["time_compiling"]) for r in rows]
-    assert compiled[0] > 0 and compiled[1:] == [0.0] * (len(rows) - 1)
+    assert len(rows) == rows_per_bench and compiled[-1] > 0 and compiled[:-1] == [0.0] * 7
     assert f"1 of the {len(rows)} solves compiled kernels" in " ".join(output.split())

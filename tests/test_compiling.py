@@ -1,5 +1,6 @@
 """A first run says where its seconds went: compiling kernels is counted apart from loading
-them from the cache, once per outermost compilation, and shown by `dfmt solve`."""
+them from the cache, once per outermost compilation, and shown by `dfmt solve` and `dfmt cache
+build` (tests/bench/test_bench.py: `dfmt bench`)."""
 
 from __future__ import annotations
 

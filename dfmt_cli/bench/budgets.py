@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import DfmtError
-from .monte_carlo import ANYTIME, _mean_se, base_variant
+from .monte_carlo import ANYTIME, base_variant
+from .summary import mean_se
 
 BUDGET_COLUMNS = ["variant", "kind", "N", "k0", "budget", "runs", "successes", "success_rate",
                   "cost_mean", "cost_se", "found_at_mean", "N_mean", "best_fixed"]
@@ -55,7 +56,7 @@ def budget_summary(rows: list[dict[str, Any]], budgets: tuple[float, ...]) -> li
             if not mine:
                 continue
             ok = [r for r in mine if _ok(r, budget)]
-            cost_mean, cost_se = _mean_se([float(r["cost"]) for r in ok])
+            cost_mean, cost_se = mean_se([float(r["cost"]) for r in ok])
             found = [float(r["found_at"]) for r in ok]
             out.append({
                 "variant": variant, "kind": "fixed" if N is not None else "anytime",

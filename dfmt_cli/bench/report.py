@@ -23,8 +23,9 @@ from ..progress import Progress, silent
 from ..provenance import provenance
 from ..world.problem import Problem
 from .budgets import BUDGET_COLUMNS, budget_summary
-from .monte_carlo import CACHE_DIR_PREFIX, RUN_COLUMNS, BenchConfig, execute, summarise
+from .monte_carlo import CACHE_DIR_PREFIX, RUN_COLUMNS, BenchConfig, execute
 from .planner_arena import write_planner_arena
+from .summary import summarise
 
 FILES = ("runs.csv", "summary.csv", "summary.json", "caches.csv", "cost_vs_time.png",
          "success_vs_n.png", "cost_vs_n.png")

@@ -13,7 +13,8 @@ import pytest
 from typer.testing import CliRunner
 
 from dfmt_cli.bench import monte_carlo as bench
-from dfmt_cli.bench.monte_carlo import BenchConfig, execute, summarise
+from dfmt_cli.bench.monte_carlo import BenchConfig, execute
+from dfmt_cli.bench.summary import summarise
 from dfmt_cli.cli import app
 from dfmt_cli.formats.problem_yaml import load_problem
 from dfmt_cli.threads import thread_count

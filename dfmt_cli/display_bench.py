@@ -21,8 +21,7 @@ def _pm(mean: float, se: float, digits: int = 4) -> str:
 
 def bench_summary(outcome: Any) -> None:
     cfg = outcome.config
-    compiled = [float(r["time_compiling"]) for r in outcome.rows
-                if r.get("time_compiling") not in (None, "") and float(r["time_compiling"]) > 0]
+    compiled = [r["time_compiling"] for r in outcome.rows if r["time_compiling"] > 0]
     if not display.show({"problem": outcome.problem, "directory": str(outcome.directory),
                   "rows": len(outcome.rows), "crashed": len(outcome.crashed),
                   "compiling_seconds": sum(compiled),

@@ -88,6 +88,7 @@ def test_solve_reports_the_seconds_it_spent_compiling(tmp_path, monkeypatch):
         return res.output, json.loads((out / "trajectory.json").read_text())["wall"]
 
     run(tmp_path / "warm")  # every kernel the solve needs is loaded (or compiled) by now
+    fresh_kernels()(1.0)  # the process has compiled before: only the command's own counts
     text, wall = run(tmp_path / "loaded")
     assert wall["compiling"] == 0.0 and "compiling kernels" not in text
     real_solve = dfmt_cli.commands.solve
@@ -132,6 +133,7 @@ def test_cache_build_says_how_much_of_its_time_compiled_kernels(tmp_path, monkey
         return json.loads(res.output)
 
     build(tmp_path / "warm.npz")
+    fresh_kernels()(1.0)  # the process has compiled before: only the command's own counts
     assert build(tmp_path / "loaded.npz")["compiling_seconds"] == 0.0
     real_build = dfmt_cli.commands.build_cache
 

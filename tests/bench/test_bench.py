@@ -202,6 +202,7 @@ def _compiling_on(calls_that_compile: set[int], monkeypatch) -> list[int]:
     as the first solves after an install do; returns the list that counts the calls."""
     from numba import njit
 
+    import dfmt_cli.jit  # noqa: F401  (counts compilations from now on, as in a worker)
     from dfmt_cli.planning import solver
 
     real_solve, calls = solver.solve, []

@@ -7,9 +7,12 @@ and the fixed-time cost (eqn optc) is the sum of squares (no cancellation)
     c(τ) = τ + (‖2√3 e_p/τ − √3 e_v‖²_R + ‖e_v‖²_R) / τ.
 Multiplying out, τ³ c(τ) = f(τ) = Σ_{s=0}^{4} f_s τ^s, so c'(τ) = 0 is the quartic
     g(τ) = f₄τ⁴ − f₂τ² − 2f₁τ − 3f₀ = 0,   f₄ = 1 + ‖c_v‖²_R > 0,  f₀ = 12‖Δp‖²_R ≥ 0
-(Webb & van den Berg's polynomial for c = 0, R = I). Its derivative is a depressed cubic with
-closed-form roots, which split (0, ∞) into intervals where g is monotone; every local minimum of
-c is the unique root of g in an interval where g increases, found by safeguarded Newton.
+(Webb & van den Berg's polynomial for c = 0, R = I). Every local minimum of c is a root of g
+where g increases. With f₀ > 0, g(0) < 0, so g has one or three positive roots, and the minima
+are the largest and, with three, the smallest: Descartes' rule and the quartic's discriminant
+tell which, and Newton's method, started where it converges monotonically (g is concave below
+its inflection √(f₂/6f₄), convex above), finds them without a safeguard. With f₀ = 0 the roots
+of g′ (a depressed cubic, closed form) bound the one minimum.
 """
 
 from __future__ import annotations
@@ -34,13 +37,12 @@ class DoubleIntegratorPairs:
         d = system.double_integrator_dim
         assert d is not None, "not a double integrator"
         L = np.linalg.cholesky(system.R)  # ⟨a, b⟩_R = (Lᵀa)·(Lᵀb)
-        p0, v0 = rows_matmul(x0[:, :d], L), rows_matmul(x0[:, d:], L)
-        p1, v1 = rows_matmul(x1[:, :d], L), rows_matmul(x1[:, d:], L)
         cp, cv = system.c[:d] @ L, system.c[d:] @ L
-        self.a0 = p1 - p0  # e_p = a0 + a1 τ + a2 τ²
-        self.a1 = -(v0 + cp)
+        # differences before L: exact for close states (Sterbenz), where e_p can cancel
+        self.a0 = rows_matmul(x1[:, :d] - x0[:, :d], L)  # e_p = a0 + a1 τ + a2 τ²
+        self.a1 = -(rows_matmul(x0[:, d:], L) + cp)
         self.a2 = np.broadcast_to(-0.5 * cv, self.a0.shape)
-        self.b0 = v1 - v0  # e_v = b0 + b1 τ
+        self.b0 = rows_matmul(x1[:, d:] - x0[:, d:], L)  # e_v = b0 + b1 τ
         self.b1 = np.broadcast_to(-cv, self.a0.shape)
         self.f4 = 1.0 + float(cv @ cv)
 
@@ -88,6 +90,21 @@ def _cubic_upper_roots(p: NDArray, q: NDArray) -> tuple[NDArray, NDArray, NDArra
     return three, s2, s3
 
 
+def _g(f4: float, f0: NDArray, f1: NDArray, f2: NDArray, t: NDArray) -> NDArray:
+    """g(τ) = f₄τ⁴ − f₂τ² − 2f₁τ − 3f₀."""
+    return ((f4 * t * t - f2) * t - 2.0 * f1) * t - 3.0 * f0
+
+
+def _three_positive_roots(f4: float, f0: NDArray, f1: NDArray, f2: NDArray) -> NDArray:
+    """Whether g has three positive roots (c two local minima), where f₀ > 0: Descartes' rule
+    of signs allows it only with f₂ > 0 > f₁, and then it holds iff all four roots are real,
+    i.e. the discriminant of f₄τ⁴ + cτ² + dτ + e (c = −f₂, d = −2f₁, e = −3f₀) is positive."""
+    c, d, e = -f2, -2.0 * f1, -3.0 * f0
+    disc = (256.0 * f4**3 * e**3 - 128.0 * f4**2 * c**2 * e**2 + 144.0 * f4**2 * c * d**2 * e
+            - 27.0 * f4**2 * d**4 + 16.0 * f4 * c**4 * e - 4.0 * f4 * c**3 * d**2)
+    return (f2 > 0.0) & (f1 < 0.0) & (disc > 0.0)
+
+
 def _root_on_increasing_interval(f4: float, f0: NDArray, f1: NDArray, f2: NDArray,
                                  lo: NDArray, hi: NDArray) -> NDArray:
     """The root of g on (lo, hi), where g increases and g(lo) < 0 ≤ g(hi), by Newton's method.
@@ -97,11 +114,14 @@ def _root_on_increasing_interval(f4: float, f0: NDArray, f1: NDArray, f2: NDArra
     function and from the right on a convex one, so start on the side where the root's part of
     the interval has that shape; then no iterate overshoots and no safeguard is needed.
     """
-    def g(t: NDArray) -> NDArray:
-        return ((f4 * t * t - f2) * t - 2.0 * f1) * t - 3.0 * f0
-
     m = np.clip(np.sqrt(np.maximum(f2, 0.0) / (6.0 * f4)), lo, hi)
-    t = np.where(g(m) <= 0.0, hi, lo)
+    return _newton(f4, f0, f1, f2, np.where(_g(f4, f0, f1, f2, m) <= 0.0, hi, lo))
+
+
+def _newton(f4: float, f0: NDArray, f1: NDArray, f2: NDArray, t: NDArray) -> NDArray:
+    """Newton's iteration on g from t (a side where it converges monotonically), each pair
+    until its step is below rounding."""
+    t = np.array(t, dtype=float)
     out = t.copy()
     idx = np.arange(t.size)
     F0, F1, F2 = f0, f1, f2
@@ -173,27 +193,32 @@ def _tau_star_block(system: System, x0: NDArray, x1: NDArray,
     pairs = DoubleIntegratorPairs(system, x0, x1)
     f4 = pairs.f4
     f0, f1, f2 = pairs.stationarity_coefficients()
-
-    def g(t: NDArray) -> NDArray:
-        return ((f4 * t * t - f2) * t - 2.0 * f1) * t - 3.0 * f0
-
-    # g'(τ)/(4f₄) = τ³ + pτ + q: its roots bound the intervals where g increases.
-    three, s2, s3 = _cubic_upper_roots(-f2 / (2.0 * f4), -f1 / (2.0 * f4))
-    # Every local minimum of c is a root of g where g increases: on (max(s₃, 0), ∞), and, with
-    # three real roots, on (0, s₂). Fujiwara's bound for the monic τ⁴ − (f₂/f₄)τ² − (2f₁/f₄)τ
-    # − 3f₀/f₄ closes the first interval above every root.
+    # Every local minimum of c is a root of g where g increases. Fujiwara's bound for the monic
+    # τ⁴ − (f₂/f₄)τ² − (2f₁/f₄)τ − 3f₀/f₄ lies above every root (and above the inflection).
     bound = 2.0 * np.maximum.reduce([np.sqrt(np.abs(f2) / f4), np.cbrt(np.abs(2.0 * f1) / f4),
                                      (np.abs(1.5 * f0) / f4) ** 0.25])
     tau_high = np.full(f0.shape, np.nan)
     tau_low = np.full(f0.shape, np.nan)
+    # f₀ > 0: g(0) < 0, so g has one or three positive roots. The minima are the largest root
+    # (Newton from the bound, or from 0 when the root lies where g is concave) and, with three,
+    # the smallest (from 0, where g is concave and increasing).
+    sel = np.nonzero(f0 > 0.0)[0]
+    F0, F1, F2 = f0[sel], f1[sel], f2[sel]
+    three = _three_positive_roots(f4, F0, F1, F2)
+    m = np.sqrt(np.maximum(F2, 0.0) / (6.0 * f4))
+    start = np.where(three | (_g(f4, F0, F1, F2, m) <= 0.0), bound[sel], 0.0)
+    tau_high[sel] = _newton(f4, F0, F1, F2, start)
+    tau_low[sel[three]] = _newton(f4, F0[three], F1[three], F2[three], np.zeros(three.sum()))
+    # f₀ = 0 (no position offset): g(0) = 0, and the roots of g′ (a depressed cubic,
+    # g'(τ)/(4f₄) = τ³ + pτ + q) split (0, ∞) where g is monotone; the one minimum lies
+    # above the largest, s₃, if g is negative there
+    sel = np.nonzero(f0 == 0.0)[0]
+    F0, F1, F2 = f0[sel], f1[sel], f2[sel]
+    _, _, s3 = _cubic_upper_roots(-F2 / (2.0 * f4), -F1 / (2.0 * f4))
     lo = np.maximum(s3, 0.0)
-    sel = np.nonzero(g(lo) < 0.0)[0]
-    tau_high[sel] = _root_on_increasing_interval(f4, f0[sel], f1[sel], f2[sel], lo[sel],
-                                                 np.maximum(bound[sel], lo[sel]))
-    sel = np.nonzero(three & (s2 > 0.0) & (f0 > 0.0) & (g(np.maximum(s2, 0.0)) > 0.0))[0]
-    if sel.size:
-        tau_low[sel] = _root_on_increasing_interval(f4, f0[sel], f1[sel], f2[sel],
-                                                    np.zeros(sel.size), s2[sel])
+    late = _g(f4, F0, F1, F2, lo) < 0.0
+    tau_high[sel[late]] = _root_on_increasing_interval(
+        f4, F0[late], F1[late], F2[late], lo[late], np.maximum(bound[sel[late]], lo[late]))
     candidates = [tau_high, tau_low]
     if np.isfinite(tau_max):
         candidates.append(np.full(f0.shape, float(tau_max)))

@@ -148,7 +148,7 @@ def _arrays_of(system: System, r: float, slices: list[_Slice]) -> tuple[NDArray,
     p = np.arange(terms + 1)
     A_powers = np.array([np.linalg.matrix_power(system.A, q) for q in p]).reshape(-1, n, n)
     scale = h[:, None] ** (p + 1) / np.cumprod(p + 1.0)  # h^{p+1}/(p+1)!
-    reach = scale[:, :, None, None] * np.einsum("kab,pbc->kpac", WPhi, A_powers)
+    reach = scale[:, :, None, None] * np.matmul(WPhi[:, None], A_powers[None])
     tail = np.zeros(S)
     if not system.is_nilpotent:
         a = system.A_norm * h

@@ -18,7 +18,7 @@ from dfmt_cli.dynamics.global_search import (
 from dfmt_cli.dynamics.steering import Connections
 from dfmt_cli.dynamics.trajectory import initial_costates, initial_costates_compiled
 
-from ..helpers import random_controllable, unstable_system, van_loan_cost
+from ..helpers import precise_van_loan_cost, random_controllable, unstable_system, van_loan_cost
 
 DOUBLE_INTEGRATORS = {
     "di1": presets.double_integrator(dim=1),
@@ -51,10 +51,34 @@ def test_the_compiled_closed_form_equals_its_numpy_form(name, tau_max):
     x0, x1 = pairs(s, 20_000, seed=1)
     x1[:50] = x0[:50]  # identical states, and a few at rest
     x0[50:60, s.n // 2:] = x1[50:60, s.n // 2:] = 0.0
+    d = s.n // 2
+    x1[60:200, :d] = x0[60:200, :d]  # the same position (f₀ = 0), other velocities
+    x1[200:400] = x0[200:400] * (1.0 + 1e-9)  # nearly the same state: tiny offsets, coasts
     t_jit, c_jit = closed_form_tau_star(s, x0, x1, tau_max)
     t_np, c_np = closed_form_tau_star_numpy(s, x0, x1, tau_max)
     assert np.allclose(c_jit, c_np, rtol=1e-12, atol=1e-300)
     assert np.allclose(t_jit, t_np, rtol=1e-12, atol=1e-300)
+
+
+@pytest.mark.parametrize("form", [closed_form_tau_star, closed_form_tau_star_numpy])
+@pytest.mark.parametrize("offset", [1e-8, 1e-10])
+def test_a_coast_of_picoseconds_is_found_when_it_is_the_cheapest_connection(form, offset):
+    """Two states a hair apart on the line of the start's velocity: coasting takes
+    Δp/v₀ ≈ 10⁻¹¹…10⁻¹³ s at almost no cost, and every other arrival time costs more than 10⁴.
+    That early minimum is the second of three positive roots of g, a sliver far below the
+    coefficients' scale (Δp cancels against v₀τ); both forms find it, and the cost they report
+    is the precise cost of the τ they return (60-digit Van Loan, which shares nothing with
+    them)."""
+    s = System(presets.double_integrator(dim=1).A, presets.double_integrator(dim=1).B,
+               R=[[1.8]])
+    x0 = np.array([[-920.16891101, -1804.17699554]])
+    x1 = x0 - offset * np.array([[1.0, 20.0]])
+    coast = float((x1[0, 0] - x0[0, 0]) / x0[0, 1])
+    tau, cost = form(s, x0, x1, np.inf)
+    assert tau[0] == pytest.approx(coast, rel=1e-6)
+    assert cost[0] == pytest.approx(precise_van_loan_cost(s, x0[0], x1[0], tau[0]), rel=1e-9)
+    later = [precise_van_loan_cost(s, x0[0], x1[0], t) for t in np.geomspace(1e-9, 1e4, 27)]
+    assert cost[0] < 0.1 < 1e4 < min(later)
 
 
 @pytest.mark.parametrize("name", sorted(GENERAL))

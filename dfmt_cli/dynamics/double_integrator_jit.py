@@ -11,7 +11,8 @@ monotonically, and c* is the cheapest of them and τ_max.
 Newton's steps are latency-bound and their number varies from pair to pair, so a block of pairs
 iterates together (`_newton_interleaved`), one step per pair per sweep: the processor overlaps
 the independent steps of different pairs. With the closed-form classification (no arccos, no
-cosines, no cube root of the cubic's) this made the kernel 1.7× faster on one thread. Every
+cosines, no cube root of the cubic's) this made the kernel 2.1× faster on one thread (263 →
+124 ns a pair on `dfmt bench-steering`'s pairs, 245 → 118 ns on the maze's Near search). Every
 pair's arithmetic is its own, so a pair's τ* and c* are the same bits in any batch (what makes
 cached and uncached plans identical).
 """
@@ -55,14 +56,45 @@ def _root(f4: float, f0: float, f1: float, f2: float, lo: float, hi: float) -> f
     return t
 
 
+_SWEEPS = 8  # interleaved steps without branches: most pairs converge in 6–9 (measured)
+
+
 @kernel
 def _newton_interleaved(f4: float, F0: NDArray, F1: NDArray, F2: NDArray, T: NDArray,
                         todo: NDArray, count: int) -> None:
     """Newton's iteration on g for the pairs todo[:count] at once, each from its T[k] (the
     iterate, updated in place), one step per pair per sweep: the steps of different pairs are
-    independent, so the processor overlaps them; a pair leaves when its step is below
-    rounding, and its iterates are those `_root` would compute alone."""
-    for _ in range(_MAX_NEWTON):
+    independent, so the processor overlaps them. A pair stops when its step is below rounding
+    (or not finite), and its iterates are those `_root` would compute alone.
+
+    The first `_SWEEPS` sweeps run over contiguous copies without branches (a pair that has
+    stopped keeps its value); then the few pairs still moving are iterated on their own list.
+    """
+    t_ = np.empty(count)
+    f0_ = np.empty(count)
+    f1_ = np.empty(count)
+    f2_ = np.empty(count)
+    moving = np.ones(count, dtype=np.bool_)
+    for a in range(count):
+        k = todo[a]
+        t_[a], f0_[a], f1_[a], f2_[a] = T[k], F0[k], F1[k], F2[k]
+    for _ in range(_SWEEPS):
+        for a in range(count):
+            t = t_[a]
+            gt = ((f4 * t * t - f2_[a]) * t - 2.0 * f1_[a]) * t - 3.0 * f0_[a]
+            dgt = (4.0 * f4 * t * t - 2.0 * f2_[a]) * t - 2.0 * f1_[a]
+            t_new = t - gt / dgt
+            step = moving[a] and math.isfinite(t_new)
+            t_[a] = t_new if step else t
+            moving[a] = step and abs(t_new - t) > 4e-16 * abs(t_new)
+    still = 0
+    for a in range(count):
+        T[todo[a]] = t_[a]
+        if moving[a]:
+            todo[still] = todo[a]
+            still += 1
+    count = still
+    for _ in range(_MAX_NEWTON - _SWEEPS):
         if count == 0:
             return
         still = 0

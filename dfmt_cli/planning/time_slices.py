@@ -18,10 +18,12 @@ from ..dynamics.system import System
 
 SLACK = 1e-9  # inflation of every candidate radius against rounding at the boundary
 _SLICES = 20
+# measured on the maze, N = 6000, with the closed form at 0.12 µs a pair: ratios 1.15 and 1.25
+# with two sub-centres, and 1.2 with one or three, take 3–8 % longer than 1.2 with two
 _SLICE_RATIO = 1.2
 _SUB_CENTRES = 2
 # Where each exact cost is ~20× dearer (the general τ* search: ~3.5 µs a pair for 4 states,
-# ~8 µs for 10, against the double integrator's closed form, ~0.2 µs), tighter balls pay:
+# ~8 µs for 10, against the double integrator's closed form, then ~0.2 µs), tighter balls pay:
 # ratio 1.1 with three sub-centres evaluates 0.6× the pairs for 1.7× the candidate search,
 # 20–30 % less time in all (measured on cw_rendezvous, unstable_saddle, N = 2000, and a
 # quadrotor, N = 1000; ratios 1.08 … 1.12 are within 5 % of each other).

@@ -48,6 +48,34 @@ def test_compiled_candidates_hold_the_numpy_candidates_and_every_neighbour(name)
     assert set(zip(near.src.tolist(), near.dst.tolist(), strict=True)) <= numpy_pairs
 
 
+@pytest.mark.parametrize("connection", ["optimal", "fixed"])
+def test_near_pairs_come_sorted_by_source_then_target_as_brute_force_lists_them(connection):
+    system, r = SYSTEMS["di2"]
+    X = states(system, 300, seed=6)
+    near = near_forward(system, X, X, r, connection=connection, tau=0.5, same_set=True)
+    brute = all_pairs(system, X, X, r, connection=connection, tau=0.5, same_set=True)
+    for field in ("src", "dst", "cost", "tau"):
+        assert np.array_equal(getattr(near, field), getattr(brute, field))
+
+
+@pytest.mark.parametrize("m", [1, 2, 200, 256, 257, 6000, 2**11 + 1, 2**22 + 5, 2**23])
+def test_candidate_indices_sort_as_numpy_sorts_them(m):
+    """The radix sort of a source's candidates, for index ranges of one, two and three
+    counting passes (and the edges between them)."""
+    from dfmt_cli.planning.neighbours_jit import _digits, sorted_indices
+
+    digit, passes = _digits(m)
+    assert (1 << (digit * passes)) >= m and digit <= 11
+    rng = np.random.default_rng(m)
+    hist = np.empty(1 << digit, dtype=np.int64)
+    for n in (0, 1, 2, 17, 300):
+        a = rng.integers(0, m, n)
+        a[: min(n, 2)] = m - 1  # the largest index, and a duplicate
+        tmp = np.empty(max(n, 1), dtype=np.int64)
+        out = sorted_indices(a.copy(), n, tmp, hist, digit, passes)
+        assert np.array_equal(out[:n], np.sort(a))
+
+
 def test_compiled_fixed_tau_candidates_are_the_numpy_ball_pairs():
     system, _ = SYSTEMS["cw2"]
     X = states(system, 400, seed=5)

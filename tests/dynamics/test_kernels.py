@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dfmt_cli import System, presets
 from dfmt_cli.dynamics.double_integrator import (
@@ -54,6 +56,26 @@ def test_the_compiled_closed_form_equals_its_numpy_form(name, tau_max):
     d = s.n // 2
     x1[60:200, :d] = x0[60:200, :d]  # the same position (f₀ = 0), other velocities
     x1[200:400] = x0[200:400] * (1.0 + 1e-9)  # nearly the same state: tiny offsets, coasts
+    t_jit, c_jit = closed_form_tau_star(s, x0, x1, tau_max)
+    t_np, c_np = closed_form_tau_star_numpy(s, x0, x1, tau_max)
+    assert np.allclose(c_jit, c_np, rtol=1e-12, atol=1e-300)
+    assert np.allclose(t_jit, t_np, rtol=1e-12, atol=1e-300)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), d=st.integers(1, 3), drift=st.sampled_from([0.0, 1.0, 5.0]),
+       log_scale=st.floats(-3.0, 3.0), tau_max=st.sampled_from([np.inf, 0.05, 1.0, 20.0]))
+def test_property_the_compiled_closed_form_equals_its_numpy_form(seed, d, drift, log_scale,
+                                                                 tau_max):
+    """Any drift, any R, states from 10⁻³ to 10³, and among them states a hair apart (where
+    c can have two minima far below the coefficients' scale) and at the same position."""
+    rng = np.random.default_rng(seed)
+    base = presets.double_integrator(dim=d)
+    M = rng.normal(size=(d, d))
+    s = System(base.A, base.B, c=drift * rng.normal(size=2 * d), R=M @ M.T + 0.1 * np.eye(d))
+    x0, x1 = rng.normal(size=(2, 600, 2 * d)) * 10.0**log_scale
+    x1[:100] = x0[:100] + rng.normal(size=(100, 2 * d)) * 1e-9 * 10.0**log_scale
+    x1[100:200, :d] = x0[100:200, :d]
     t_jit, c_jit = closed_form_tau_star(s, x0, x1, tau_max)
     t_np, c_np = closed_form_tau_star_numpy(s, x0, x1, tau_max)
     assert np.allclose(c_jit, c_np, rtol=1e-12, atol=1e-300)

@@ -36,6 +36,14 @@ def _g(f4: float, f0: float, f1: float, f2: float, t: float) -> float:
 
 
 @kernel
+def _newton_step(f4: float, f0: float, f1: float, f2: float, t: float) -> float:
+    """t − g(t)/g′(t)."""
+    gt = ((f4 * t * t - f2) * t - 2.0 * f1) * t - 3.0 * f0
+    dgt = (4.0 * f4 * t * t - 2.0 * f2) * t - 2.0 * f1
+    return t - gt / dgt
+
+
+@kernel
 def _root(f4: float, f0: float, f1: float, f2: float, lo: float, hi: float) -> float:
     """The root of g on (lo, hi) where g increases and g(lo) < 0 ≤ g(hi): Newton's method from
     the side where g has the shape that makes it monotone (concave below the inflection
@@ -44,9 +52,7 @@ def _root(f4: float, f0: float, f1: float, f2: float, lo: float, hi: float) -> f
     m = min(max(m, lo), hi)
     t = hi if _g(f4, f0, f1, f2, m) <= 0.0 else lo
     for _ in range(_MAX_NEWTON):
-        gt = ((f4 * t * t - f2) * t - 2.0 * f1) * t - 3.0 * f0
-        dgt = (4.0 * f4 * t * t - 2.0 * f2) * t - 2.0 * f1
-        t_new = t - gt / dgt
+        t_new = _newton_step(f4, f0, f1, f2, t)
         if not math.isfinite(t_new):
             return t
         moving = abs(t_new - t) > 4e-16 * abs(t_new)
@@ -81,9 +87,7 @@ def _newton_interleaved(f4: float, F0: NDArray, F1: NDArray, F2: NDArray, T: NDA
     for _ in range(_SWEEPS):
         for a in range(count):
             t = t_[a]
-            gt = ((f4 * t * t - f2_[a]) * t - 2.0 * f1_[a]) * t - 3.0 * f0_[a]
-            dgt = (4.0 * f4 * t * t - 2.0 * f2_[a]) * t - 2.0 * f1_[a]
-            t_new = t - gt / dgt
+            t_new = _newton_step(f4, f0_[a], f1_[a], f2_[a], t)
             step = moving[a] and math.isfinite(t_new)
             t_[a] = t_new if step else t
             moving[a] = step and abs(t_new - t) > 4e-16 * abs(t_new)
@@ -101,9 +105,7 @@ def _newton_interleaved(f4: float, F0: NDArray, F1: NDArray, F2: NDArray, T: NDA
         for a in range(count):
             k = todo[a]
             t = T[k]
-            gt = ((f4 * t * t - F2[k]) * t - 2.0 * F1[k]) * t - 3.0 * F0[k]
-            dgt = (4.0 * f4 * t * t - 2.0 * F2[k]) * t - 2.0 * F1[k]
-            t_new = t - gt / dgt
+            t_new = _newton_step(f4, F0[k], F1[k], F2[k], t)
             if math.isfinite(t_new):
                 T[k] = t_new
                 if abs(t_new - t) > 4e-16 * abs(t_new):

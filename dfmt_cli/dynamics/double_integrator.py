@@ -64,30 +64,23 @@ class DoubleIntegratorPairs:
         return f0, f1, f2
 
 
-def _cubic_upper_roots(p: NDArray, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-    """For t³ + p t + q = 0: (three real roots?, middle root s₂, largest root s₃).
-
-    Where only one root is real, s₂ = s₃ = that root. The roots of a depressed cubic sum to 0,
-    so with three real roots the smallest is ≤ 0 and only s₂, s₃ matter on (0, ∞).
-    """
+def _cubic_largest_root(p: NDArray, q: NDArray) -> NDArray:
+    """The largest real root of t³ + p t + q = 0: trigonometric with three real roots,
+    Cardano's non-cancelling term with one."""
     three = -(4.0 * p**3 + 27.0 * q**2) > 0  # discriminant > 0, implies p < 0
-    s2 = np.empty_like(p)
     s3 = np.empty_like(p)
     if three.any():
         pt, qt = p[three], q[three]
         m = 2.0 * np.sqrt(-pt / 3.0)
-        phi = np.arccos(np.clip(3.0 * qt / (pt * m), -1.0, 1.0)) / 3.0  # ∈ [0, π/3]
-        s3[three] = m * np.cos(phi)
-        s2[three] = m * np.cos(phi - 2.0 * np.pi / 3.0)
+        s3[three] = m * np.cos(np.arccos(np.clip(3.0 * qt / (pt * m), -1.0, 1.0)) / 3.0)
     one = ~three
     if one.any():
         po, qo = p[one], q[one]
         D = np.sqrt(np.maximum(qo**2 / 4.0 + po**3 / 27.0, 0.0))
-        u = -np.sign(qo) * np.cbrt(np.abs(qo) / 2.0 + D)  # the non-cancelling Cardano term
+        u = -np.sign(qo) * np.cbrt(np.abs(qo) / 2.0 + D)
         with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(u != 0.0, u - po / (3.0 * u), 0.0)
-        s2[one] = s3[one] = r
-    return three, s2, s3
+            s3[one] = np.where(u != 0.0, u - po / (3.0 * u), 0.0)
+    return s3
 
 
 def _g(f4: float, f0: NDArray, f1: NDArray, f2: NDArray, t: NDArray) -> NDArray:
@@ -214,7 +207,7 @@ def _tau_star_block(system: System, x0: NDArray, x1: NDArray,
     # above the largest, s₃, if g is negative there
     sel = np.nonzero(f0 == 0.0)[0]
     F0, F1, F2 = f0[sel], f1[sel], f2[sel]
-    _, _, s3 = _cubic_upper_roots(-F2 / (2.0 * f4), -F1 / (2.0 * f4))
+    s3 = _cubic_largest_root(-F2 / (2.0 * f4), -F1 / (2.0 * f4))
     lo = np.maximum(s3, 0.0)
     late = _g(f4, F0, F1, F2, lo) < 0.0
     tau_high[sel[late]] = _root_on_increasing_interval(

@@ -44,6 +44,14 @@ def _newton_step(f4: float, f0: float, f1: float, f2: float, t: float) -> float:
 
 
 @kernel
+def _above_roots(f4: float, f0: float, f1: float, f2: float) -> float:
+    """A τ above every root of g (and above its inflection): each of f₂τ², 2f₁τ and 3f₀ is
+    below f₄τ⁴/3 there (the cube root only where f₁ > 0: it is dear)."""
+    return max(math.sqrt(3.0 * max(f2, 0.0) / f4), np.cbrt(6.0 * f1 / f4) if f1 > 0.0 else 0.0,
+               math.sqrt(math.sqrt(9.0 * f0 / f4)))
+
+
+@kernel
 def _root(f4: float, f0: float, f1: float, f2: float, lo: float, hi: float) -> float:
     """The root of g on (lo, hi) where g increases and g(lo) < 0 ≤ g(hi): Newton's method from
     the side where g has the shape that makes it monotone (concave below the inflection
@@ -167,10 +175,7 @@ def _late_root_at_rest(f4: float, f0: float, f1: float, f2: float) -> float:
     lo = max(s3, 0.0)
     if not _g(f4, f0, f1, f2, lo) < 0.0:
         return math.nan
-    # above every root of g: each of f₂τ², 2f₁τ, 3f₀ is below f₄τ⁴/3 there
-    bound = max(math.sqrt(3.0 * max(f2, 0.0) / f4), np.cbrt(6.0 * max(f1, 0.0) / f4),
-                math.sqrt(math.sqrt(9.0 * f0 / f4)))
-    return _root(f4, f0, f1, f2, lo, max(bound, lo))
+    return _root(f4, f0, f1, f2, lo, max(_above_roots(f4, f0, f1, f2), lo))
 
 
 _BLOCK = 256  # pairs whose Newton iterations are interleaved
@@ -242,11 +247,9 @@ def tau_star_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, L: NDArra
             F0[k], F1[k], F2[k] = f0, f1, f2
             if f0 > 0.0:
                 three[k] = _three_positive_roots(f4, f0, f1, f2)
-                bound = max(math.sqrt(3.0 * max(f2, 0.0) / f4),
-                            np.cbrt(6.0 * f1 / f4) if f1 > 0.0 else 0.0,
-                            math.sqrt(math.sqrt(9.0 * f0 / f4)))
                 m = math.sqrt(max(f2, 0.0) / (6.0 * f4))
-                late[k] = bound if three[k] or _g(f4, f0, f1, f2, m) <= 0.0 else 0.0
+                late[k] = (_above_roots(f4, f0, f1, f2)
+                           if three[k] or _g(f4, f0, f1, f2, m) <= 0.0 else 0.0)
                 todo[nl] = k
                 nl += 1
                 if three[k]:

@@ -82,6 +82,28 @@ def test_property_the_compiled_closed_form_equals_its_numpy_form(seed, d, drift,
     assert np.allclose(t_jit, t_np, rtol=1e-12, atol=1e-300)
 
 
+def test_interleaved_newton_steps_are_those_of_each_pair_alone():
+    """The block iteration of the compiled closed form gives every pair the bits its own
+    Newton iteration gives, for pairs that stop within the branch-free sweeps, after them, and
+    one whose last iterates cycle between two neighbouring floats until the step limit."""
+    from dfmt_cli.dynamics.double_integrator_jit import _newton_interleaved, _root
+
+    rng = np.random.default_rng(7)
+    f4 = 1.0
+    F0 = rng.uniform(0.01, 5.0, 400)
+    F1 = rng.normal(0.0, 5.0, 400)
+    F2 = rng.normal(0.0, 5.0, 400)
+    starts = rng.choice([0.0, 1.0], 400) * 3.0 * (1.0 + np.abs(F1) + np.abs(F2) + F0)
+    F0[0], F1[0], F2[0], starts[0] = 2.7577169427156667, -7.444121265273338, 6.617426252773621, 0.0
+    T = starts.copy()
+    todo = rng.permutation(400)[:350]
+    _newton_interleaved(f4, F0, F1, F2, T, todo.copy(), todo.size)
+    alone = [_root(f4, F0[k], F1[k], F2[k], starts[k], starts[k]) for k in todo]
+    assert np.array_equal(T[todo], alone)
+    untouched = np.setdiff1d(np.arange(400), todo)
+    assert np.array_equal(T[untouched], starts[untouched])
+
+
 @pytest.mark.parametrize("form", [closed_form_tau_star, closed_form_tau_star_numpy])
 @pytest.mark.parametrize("offset", [1e-8, 1e-10])
 def test_a_coast_of_picoseconds_is_found_when_it_is_the_cheapest_connection(form, offset):

@@ -13,9 +13,6 @@ grid point is the grid's smallest τ are searched again on a grid one range lowe
 
 from __future__ import annotations
 
-import math
-from functools import lru_cache
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -30,6 +27,7 @@ from .batched import (
     rows_matmul,
 )
 from .propagation import free_motion_bound
+from .search_layout import kernel_layout, reach_scale
 from .system import System
 from .tau_table import TauTable, cached_tau_table
 
@@ -243,8 +241,9 @@ def _compiled_level(system: System, X0: NDArray, X1: NDArray, i0: NDArray, i1: N
     tau, cost, lower = np.empty(P), np.empty(P), np.zeros(P, dtype=np.bool_)
     if P == 0:
         return tau, cost
-    layout = _kernel_layout(system, tau_hi * _RANGE, tau_hi)
-    search_pairs(X0, X1, i0, i1, *layout, floor, tau, cost, lower)
+    layout = kernel_layout(system, tau_hi * _RANGE, tau_hi)
+    search_pairs(X0, X1, i0, i1, *layout, reach_scale(system, tau_hi * _RANGE, tau_hi), floor,
+                 tau, cost, lower)
     sub = np.flatnonzero(lower)
     if sub.size:
         t_sub, c_sub = _compiled_level(system, X0, X1, i0[sub], i1[sub], layout[0][1], floor)
@@ -281,7 +280,7 @@ def global_tau_star_under(system: System, X0: NDArray, X1: NDArray, src: NDArray
     if P == 0:
         return tau, cost
     lo = r * _NEAR_RANGE
-    layout = _kernel_layout(system, lo, r)
+    layout = kernel_layout(system, lo, r)
     table = cached_tau_table(system, lo, r)
     if images is None:
         images = near_target_images(system, X1, r)
@@ -297,41 +296,6 @@ def global_tau_star_under(system: System, X0: NDArray, X1: NDArray, src: NDArray
         tau[sub[won]] = t_sub[won]
         cost[sub[won]] = c_sub[won]
     return tau, cost
-
-
-@lru_cache(maxsize=32)
-def _kernel_layout(system: System, tau_lo: float, tau_hi: float) -> tuple:
-    """The arrays `search_pairs` takes for the table of [tau_lo, tau_hi], built once: among
-    them G̃'s series by grid point with only the lower triangles, and where those sit
-    (refine_jit._evaluate)."""
-    table = cached_tau_table(system, tau_lo, tau_hi)
-    n = table.W.shape[1]
-    rows, cols = np.tril_indices(n)
-    G_packed = table.G_series[:, :, rows, cols].transpose(1, 0, 2)  # (K, T+1, m)
-    S = np.concatenate([table.W.transpose(2, 1, 0), -table.M.transpose(2, 1, 0),
-                        -table.b.T[None]])  # S[j, i, k]: (2n+1, n, K)
-    st = system.staircase
-    W0 = table.W[0]
-    h = float(table.taus[0])
-    terms = system.n if system.is_nilpotent else max(12, system.n)
-    below = np.empty((terms + 1, n, n))
-    term = W0.copy()  # W₀ A^p
-    fact = 1.0
-    for p in range(terms + 1):
-        fact *= p + 1
-        below[p] = h ** (p + 1) / fact * term
-        term = term @ system.A
-    tail = 0.0
-    if not system.is_nilpotent and not np.isnan(W0).any():
-        a = system.A_norm * h
-        tail = (a ** (terms + 1) * h * math.exp(a) / math.factorial(terms + 2)
-                * np.linalg.norm(W0, 2))
-    def floats(*arrays: NDArray) -> list[NDArray]:
-        return [np.ascontiguousarray(a, dtype=float) for a in arrays]
-
-    return (*floats(table.taus, S, G_packed), rows.astype(np.int64), cols.astype(np.int64),
-            *floats(table.Phi_series, table.k_series, st.V, st.A, st.Q, st.c, system.A,
-                    system.c, W0, below), float(tail))
 
 
 def global_tau_star_numpy(system: System, x0: NDArray, x1: NDArray,

@@ -7,6 +7,7 @@ basin kept (ties to the shorter time), and a rigorous lower bound that says whet
 below the grid must be searched too (the caller does that with the next table down). Grid
 costs loop over the grid points innermost, so each pair's grid is evaluated with vector
 instructions; each pair is computed on its own, so its result does not depend on the batch.
+Every product skips the table's structural zeros (sparsity.py: the same bits as dense loops).
 """
 
 from __future__ import annotations
@@ -18,79 +19,152 @@ from numpy.typing import NDArray
 
 from ..jit import kernel
 from .refine_jit import refine
+from .sparsity import A_S, BELOW, GRID, IMAGES, PHI
+from .sparsity import W0 as W0_ROWS
+from .sparsity import A as A_ROWS
+from .sparsity import V as V_ROWS
 
 
 @kernel
-def _grid_costs(z: NDArray, taus: NDArray, S: NDArray, wgrid: NDArray, C: NDArray) -> None:
-    """C[g] = c(τ_g) = τ_g + ‖Σ_j z_j S[j, :, g]‖² (inf where G(τ_g) is singular)."""
-    n, K = wgrid.shape
-    wgrid[:] = 0.0
-    for j in range(z.size):  # the grid innermost: vector instructions over τ_g
-        zj = z[j]
-        for i in range(n):
-            for g in range(K):
-                wgrid[i, g] += zj * S[j, i, g]
+def _grid_costs(z: NDArray, taus: NDArray, S: NDArray, rows: NDArray, wrow: NDArray,
+                C: NDArray) -> None:
+    """C[g] = c(τ_g) = τ_g + Σ_i (Σ_j z_j S_ij[g])² (inf where G(τ_g) is singular), S's
+    nonzero rows S_ij packed in the order visited (row i, then j: `_kernel_layout`)."""
+    n = rows.shape[1]
+    K = taus.size
     for g in range(K):
         C[g] = taus[g]
+    e = 0
     for i in range(n):
+        if rows[GRID, i, 0] == 0:
+            continue  # a row of zeros adds nothing
         for g in range(K):
-            C[g] += wgrid[i, g] * wgrid[i, g]
+            wrow[g] = 0.0
+        for t in range(1, rows[GRID, i, 0] + 1):
+            zj = z[rows[GRID, i, t]]
+            for g in range(K):  # the grid innermost: vector instructions over τ_g
+                wrow[g] += zj * S[e, g]
+            e += 1
+        for g in range(K):
+            C[g] += wrow[g] * wrow[g]
     for g in range(K):
         if not (C[g] < math.inf):  # NaN rows of a numerically singular G(τ_g)
             C[g] = math.inf
 
 
 @kernel
-def _lower_bound_below(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: NDArray,
-                       below: NDArray, below_tail: float) -> float:
-    """A lower bound of c(τ) over (0, τ₀] (global_search.lower_bound_below): G(τ) ≼ G(τ₀) and
-    ‖W₀(x̄(τ) − x₀)‖ ≤ Σ_p h^{p+1}/(p+1)! ‖W₀A^p z‖ + tail, z = Ax₀ + c."""
-    reach = _reach_below(x0, A, c, below, below_tail, np.empty(x0.size))
-    return _bound_from_reach(x0, x1, W0, reach)
+def _times(M: NDArray, x: NDArray, rows: NDArray, pattern: int, i: int) -> float:
+    """(M x)_i over row i's structural nonzeros (M's pattern in rows)."""
+    acc = 0.0
+    for t in range(1, rows[pattern, i, 0] + 1):
+        j = rows[pattern, i, t]
+        acc += M[i, j] * x[j]
+    return acc
 
 
 @kernel
-def _bound_from_reach(x0: NDArray, x1: NDArray, W0: NDArray, reach: float) -> float:
-    """The pair's part of `_lower_bound_below`: max(‖W₀(x₁ − x₀)‖ − reach, 0)²."""
+def _bound_from_reach(x0: NDArray, x1: NDArray, W0: NDArray, rows: NDArray,
+                      diff: NDArray, reach: float) -> float:
+    """The pair's part of the bound below the grid (global_search.lower_bound_below):
+    max(‖W₀(x₁ − x₀)‖ − reach, 0)²."""
     n = x0.size
+    for j in range(n):
+        diff[j] = x1[j] - x0[j]
     dd = 0.0
     for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += W0[i, j] * (x1[j] - x0[j])
+        acc = _times(W0, diff, rows, W0_ROWS, i)
         dd += acc * acc
     gap = max(math.sqrt(dd) - reach, 0.0)
     return gap * gap
 
 
 @kernel
-def _basins(C: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray, As: NDArray,
-            Qs: NDArray, cs: NDArray, G_packed: NDArray, rows: NDArray, cols: NDArray,
-            Phi_series: NDArray, k_series: NDArray, x0s: NDArray, x1s: NDArray, wv: NDArray,
-            Ys: NDArray, y_source: NDArray, source: int, work: NDArray) -> tuple[float, float]:
-    """Every local minimum of the grid costs C refined (global_search._search's basins): the
-    lowest (τ, c), ties to the shorter time.
+def _beyond_reach(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: NDArray,
+                  below: NDArray, rows: NDArray, z: NDArray, diff: NDArray,
+                  reach_scale: float, cost: float) -> bool:
+    """Whether the bound below the grid is at least `cost` for certain, from a cheap bound of
+    `_reach_below`'s sum: its first term exactly and reach_scale·‖z‖ for the others. Then the
+    bound need not be computed, and `_bound_from_reach` < cost would be False too (a margin
+    of 1e-9 covers the roundings of both). 99.5 % of bench-steering's quadrotor pairs and all
+    of its Clohessy–Wiltshire pairs are settled here, at a fifth of the cost."""
+    n = x0.size
+    zz = 0.0
+    for i in range(n):
+        z[i] = _times(A, x0, rows, A_ROWS, i) + c[i]
+        zz += z[i] * z[i]
+    vv = 0.0
+    for i in range(n):
+        acc = 0.0
+        for t in range(1, rows[BELOW, i, 0] + 1):
+            j = rows[BELOW, i, t]
+            acc += below[0, i, j] * z[j]
+        vv += acc * acc
+    for j in range(n):
+        diff[j] = x1[j] - x0[j]
+    dd = 0.0
+    for i in range(n):
+        acc = _times(W0, diff, rows, W0_ROWS, i)
+        dd += acc * acc
+    gap = math.sqrt(dd) - (math.sqrt(vv) + reach_scale * math.sqrt(zz)) * (1.0 + 1e-9)
+    return gap > 0.0 and gap * gap >= cost * (1.0 + 1e-9)
 
-    G_packed (K, T+1, m): G̃'s series by grid point, lower triangles packed (refine_jit).
-    Ys (K, T+1, n): the Taylor coefficients of x̄ around each grid point, valid where
-    y_source equals `source` (the index of x0): pairs from one source share them.
+
+@kernel
+def _reach_below(x0: NDArray, A: NDArray, c: NDArray, below: NDArray, below_tail: float,
+                 rows: NDArray, z: NDArray) -> float:
+    """The source's part of the bound below the grid: Σ_p h^{p+1}/(p+1)! ‖W₀A^p z‖ + tail·‖z‖,
+    z = Ax₀ + c, which bounds ‖W₀(x̄(τ) − x₀)‖ over (0, τ₀] (G(τ) ≼ G(τ₀) there)."""
+    n = x0.size
+    zz = 0.0
+    for i in range(n):
+        z[i] = _times(A, x0, rows, A_ROWS, i) + c[i]
+        zz += z[i] * z[i]
+    reach = 0.0
+    for p in range(below.shape[0]):
+        vv = 0.0
+        for i in range(n):
+            acc = 0.0
+            for t in range(1, rows[BELOW, i, 0] + 1):
+                j = rows[BELOW, i, t]
+                acc += below[p, i, j] * z[j]
+            vv += acc * acc
+        reach += math.sqrt(vv)
+    return reach + below_tail * math.sqrt(zz)
+
+
+@kernel
+def _basins(C: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray, As: NDArray,
+            Qs: NDArray, cs: NDArray, phi_packed: NDArray, k_packed: NDArray, rows: NDArray,
+            packed: NDArray, cholesky: NDArray, series: NDArray, y_source: NDArray,
+            source: int, mats: NDArray, flat: NDArray, vec: NDArray, terms: NDArray,
+            out: NDArray) -> None:
+    """Every local minimum of the grid costs C refined (global_search._search's basins): the
+    lowest (τ, c), ties to the shorter time, into out[3], out[4].
+
+    series (K, T+1, m+n): by grid point, G̃'s series (its lower triangle's nonzeros packed,
+    refine_jit) and x̄'s, the latter valid where y_source equals `source` (the index of x0):
+    pairs from one source share them.
+    vec[8], vec[9], vec[10]: x̃₀, x̃₁ and w; vec[:8] and the rest of the scratch: `refine`'s.
     """
     n = x0.size
     K = taus.size
-    T1 = G_packed.shape[1]
+    T1 = series.shape[1]
+    m = packed.shape[1]
     for i in range(n):  # staircase coordinates x̃ = Vᵀx and w = Ãx̃₁ + c̃, for every basin
         a0 = 0.0
         a1 = 0.0
-        for j in range(n):
+        for t in range(1, rows[V_ROWS, i, 0] + 1):
+            j = rows[V_ROWS, i, t]
             a0 += x0[j] * V[j, i]
             a1 += x1[j] * V[j, i]
-        x0s[i] = a0
-        x1s[i] = a1
+        vec[8, i] = a0
+        vec[9, i] = a1
     for i in range(n):
         acc = 0.0
-        for j in range(n):
-            acc += x1s[j] * As[i, j]
-        wv[i] = acc + cs[i]
+        for t in range(1, rows[A_S, i, 0] + 1):
+            j = rows[A_S, i, t]
+            acc += vec[9, j] * As[i, j]
+        vec[10, i] = acc + cs[i]
     best_tau = math.nan
     best_cost = math.inf
     for a in range(K):
@@ -99,50 +173,64 @@ def _basins(C: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray, As:
         c_hi = C[a + 1] if a < K - 1 else math.inf
         if not (c_lo >= ca and c_hi >= ca and ca < math.inf):
             continue
-        Y = Ys[a]
         if y_source[a] != source:
-            for p in range(T1):  # Y_p = Φ_p x̃₀ + k_p: the Taylor coefficients of x̄
-                for i in range(n):
-                    acc = 0.0
-                    for j in range(n):
-                        acc += x0s[j] * Phi_series[p, a, i, j]
-                    Y[p, i] = acc + k_series[p, a, i]
+            e = 0
+            for i in range(n):  # Y_p = Φ_p x̃₀ + k_p: the Taylor coefficients of x̄
+                for p in range(T1):
+                    terms[p] = 0.0
+                for t in range(1, rows[PHI, i, 0] + 1):
+                    xj = vec[8, rows[PHI, i, t]]
+                    for p in range(T1):
+                        terms[p] += xj * phi_packed[a, e, p]
+                    e += 1
+                for p in range(T1):
+                    series[a, p, m + i] = terms[p] + k_packed[a, i, p]
             y_source[a] = source
-        t_g, c_g = refine(taus, a, c_lo, ca, c_hi, G_packed[a], rows, cols, Y, x1s, wv, Qs,
-                          work)
+        refine(taus, a, c_lo, ca, c_hi, series, Qs, rows, packed, cholesky, mats, flat, vec,
+               out)
+        t_g, c_g = out[3], out[4]
         if c_g < best_cost or (c_g == best_cost and t_g < best_tau):
             best_tau, best_cost = t_g, c_g
-    return best_tau, best_cost
+    out[3], out[4] = best_tau, best_cost
+
+
+@kernel
+def _scratch(G_packed: NDArray, n: int) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray,
+                                                 NDArray, NDArray]:
+    """`_basins`' scratch: series (G̃'s series copied, room for x̄'s), y_source, mats (zero
+    outside the structure, which is never written), flat, vec, terms and out."""
+    K, T1, m = G_packed.shape
+    series = np.empty((K, T1, m + n))
+    series[:, :, :m] = G_packed
+    return (series, np.full(K, -1, dtype=np.int64), np.zeros((3, n, n)),
+            np.empty((2, m + n)), np.zeros((11, n)), np.empty(T1), np.empty(5))
 
 
 @kernel
 def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArray,
-                 S: NDArray, G_packed: NDArray, rows: NDArray, cols: NDArray,
-                 Phi_series: NDArray, k_series: NDArray, V: NDArray, As: NDArray, Qs: NDArray,
-                 cs: NDArray, A: NDArray, c: NDArray, W0: NDArray, below: NDArray,
-                 below_tail: float, floor: float, out_tau: NDArray, out_cost: NDArray,
-                 out_lower: NDArray) -> None:
+                 S: NDArray, G_packed: NDArray, phi_packed: NDArray, k_packed: NDArray,
+                 V: NDArray, As: NDArray, Qs: NDArray, cs: NDArray, A: NDArray, c: NDArray,
+                 W0: NDArray, below: NDArray, below_tail: float, rows: NDArray, packed: NDArray,
+                 cholesky: NDArray, reach_scale: float, floor: float, out_tau: NDArray,
+                 out_cost: NDArray, out_lower: NDArray) -> None:
     """One table level of the global search for the pairs X0[i0[k]] → X1[i1[k]].
 
-    S (2n+1, n, K): the grid rows [W_kᵀ; −M_kᵀ; −b_k] (tau_table.TauTable) laid out so that
-    c(τ_k) = τ_k + ‖Σ_j z_j S[j, :, k]‖² with z = (x₁, x₀, 1). G_packed, rows, cols (G̃'s
-    series, `_basins`) and staircase V, Ã, Q̃, c̃ serve the refinement; A, c, W₀ (NaN when
-    G(τ₀) is singular) and below = h^{p+1}/(p+1)! W₀A^p, below_tail (0 for nilpotent A) the
-    bound below the grid. out_lower[k]: whether the range below τ₀ may hold a cheaper time, to
-    be searched with the next table down.
+    S: the grid rows [W_kᵀ; −M_kᵀ; −b_k] (tau_table.TauTable), c(τ_k) = τ_k + ‖Σ_j z_j
+    S[j, :, k]‖² with z = (x₁, x₀, 1), only the nonzero S[j, i, :], packed (`_grid_costs`).
+    G_packed (G̃'s series), phi_packed and k_packed (Φ's and k's: `_basins`) and staircase V,
+    Ã, Q̃, c̃ serve the refinement; A, c, W₀ (NaN when G(τ₀) is singular) and below =
+    h^{p+1}/(p+1)! W₀A^p, below_tail (0 for nilpotent A) the bound below the grid, and
+    reach_scale a bound of its reach's factors (`_beyond_reach`); rows, packed, cholesky the
+    arrays' structure (sparsity.Structure). out_lower[k]: whether the range below τ₀ may
+    hold a cheaper time, to be searched with the next table down.
     """
     n = X0.shape[1]
     K = taus.size
-    T1 = G_packed.shape[1]
-    wgrid = np.empty((n, K))
+    wrow = np.empty(K)
     C = np.empty(K)
     z = np.empty(2 * n + 1)
-    x0s = np.empty(n)
-    x1s = np.empty(n)
-    wv = np.empty(n)
-    Ys = np.empty((K, T1, n))
-    y_source = np.full(K, -1, dtype=np.int64)
-    work = np.empty((8 + 5 * n, n))
+    diff = np.empty(n)
+    series, y_source, mats, flat, vec, terms, out = _scratch(G_packed, n)
     W0_ok = not np.isnan(W0).any()
     for k in range(i0.size):
         x0 = X0[i0[k]]
@@ -151,52 +239,31 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
             z[j] = x1[j]
             z[n + j] = x0[j]
         z[2 * n] = 1.0
-        _grid_costs(z, taus, S, wgrid, C)
-        best_tau, best_cost = _basins(C, taus, x0, x1, V, As, Qs, cs, G_packed, rows, cols,
-                                      Phi_series, k_series, x0s, x1s, wv, Ys, y_source,
-                                      i0[k], work)
-        out_tau[k] = best_tau
-        out_cost[k] = best_cost
+        _grid_costs(z, taus, S, rows, wrow, C)
+        _basins(C, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, rows, packed, cholesky,
+                series, y_source, i0[k], mats, flat, vec, terms, out)
+        out_tau[k] = out[3]
+        out_cost[k] = out[4]
         lower = False
         if taus[0] > floor:
-            bound = (_lower_bound_below(x0, x1, A, c, W0, below, below_tail) if W0_ok
-                     else 0.0)
-            lower = bound < best_cost
+            lower = True  # lower_bound_below: G(τ) ≼ G(τ₀) below the grid
+            if W0_ok:
+                if _beyond_reach(x0, x1, A, c, W0, below, rows, z, diff, reach_scale, out[4]):
+                    lower = False
+                else:
+                    reach = _reach_below(x0, A, c, below, below_tail, rows, z)
+                    lower = _bound_from_reach(x0, x1, W0, rows, diff, reach) < out[4]
         out_lower[k] = lower
-
-
-@kernel
-def _reach_below(x0: NDArray, A: NDArray, c: NDArray, below: NDArray, below_tail: float,
-                 z: NDArray) -> float:
-    """The source's part of `_lower_bound_below`: Σ_p h^{p+1}/(p+1)! ‖W₀A^p z‖ + tail·‖z‖,
-    z = Ax₀ + c, which bounds ‖W₀(x̄(τ) − x₀)‖ over (0, τ₀]."""
-    n = x0.size
-    zz = 0.0
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += x0[j] * A[i, j]
-        z[i] = acc + c[i]
-        zz += z[i] * z[i]
-    reach = 0.0
-    for p in range(below.shape[0]):
-        vv = 0.0
-        for i in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += below[p, i, j] * z[j]
-            vv += acc * acc
-        reach += math.sqrt(vv)
-    return reach + below_tail * math.sqrt(zz)
 
 
 @kernel
 def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
                  target_images: NDArray, M: NDArray, b: NDArray, taus: NDArray,
-                 G_packed: NDArray, rows: NDArray, cols: NDArray, Phi_series: NDArray,
-                 k_series: NDArray, V: NDArray, As: NDArray, Qs: NDArray, cs: NDArray,
-                 A: NDArray, c: NDArray, W0: NDArray, below: NDArray, below_tail: float,
-                 floor: float, out_tau: NDArray, out_cost: NDArray, out_lower: NDArray) -> None:
+                 G_packed: NDArray, phi_packed: NDArray, k_packed: NDArray, V: NDArray,
+                 As: NDArray, Qs: NDArray, cs: NDArray, A: NDArray, c: NDArray, W0: NDArray,
+                 below: NDArray, below_tail: float, rows: NDArray, packed: NDArray,
+                 cholesky: NDArray, floor: float, out_tau: NDArray, out_cost: NDArray,
+                 out_lower: NDArray) -> None:
     """The global search for the pairs X0[src[k]] → X1[dst[k]] (grouped by source) of a Near
     search with threshold r = τ_max, as `search_pairs` does it, with each source's share of
     the work done once: its images M_k x₀ + b_k (target_images (targets, K, n) holds W_k x₁,
@@ -205,16 +272,11 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
     """
     n = X0.shape[1]
     K = taus.size
-    T1 = G_packed.shape[1]
     C = np.empty(K)
-    x0s = np.empty(n)
-    x1s = np.empty(n)
-    wv = np.empty(n)
-    Ys = np.empty((K, T1, n))
-    y_source = np.full(K, -1, dtype=np.int64)
-    work = np.empty((8 + 5 * n, n))
+    series, y_source, mats, flat, vec, terms, out = _scratch(G_packed, n)
     images = np.empty((K, n))  # M_k x₀ + b_k
     z = np.empty(n)
+    diff = np.empty(n)
     W0_ok = not np.isnan(W0).any()
     reach = 0.0
     current = -1
@@ -226,11 +288,12 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
             for g in range(K):
                 for i in range(n):
                     acc = b[g, i]
-                    for j in range(n):
+                    for t in range(1, rows[IMAGES, i, 0] + 1):
+                        j = rows[IMAGES, i, t]
                         acc += M[g, i, j] * x0[j]
                     images[g, i] = acc
             if W0_ok:
-                reach = _reach_below(x0, A, c, below, below_tail, z)
+                reach = _reach_below(x0, A, c, below, below_tail, rows, z)
         for g in range(K):
             ww = 0.0
             for i in range(n):
@@ -239,14 +302,13 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
             C[g] = taus[g] + ww
             if not (C[g] < math.inf):  # NaN rows of a numerically singular G(τ_g)
                 C[g] = math.inf
-        best_tau, best_cost = _basins(C, taus, x0, x1, V, As, Qs, cs, G_packed, rows, cols,
-                                      Phi_series, k_series, x0s, x1s, wv, Ys, y_source,
-                                      src[k], work)
-        out_tau[k] = best_tau
-        out_cost[k] = best_cost
+        _basins(C, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, rows, packed, cholesky,
+                series, y_source, src[k], mats, flat, vec, terms, out)
+        out_tau[k] = out[3]
+        out_cost[k] = out[4]
         lower = False
         if taus[0] > floor:
             # lower_bound_below: G(τ) ≼ G(τ₀) below the grid
-            bound = _bound_from_reach(x0, x1, W0, reach) if W0_ok else 0.0
-            lower = bound < best_cost
+            bound = _bound_from_reach(x0, x1, W0, rows, diff, reach) if W0_ok else 0.0
+            lower = bound < out[4]
         out_lower[k] = lower

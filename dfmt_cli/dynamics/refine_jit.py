@@ -13,6 +13,7 @@ import math
 from numpy.typing import NDArray
 
 from ..jit import kernel
+from .sparsity import LOWER, SYM, UPPER, Q
 
 _GOLDEN = 0.3819660112501051
 _MAX_ITER = 100
@@ -44,118 +45,136 @@ def scaled_cholesky(G: NDArray, s: NDArray, L: NDArray, symmetrise: bool) -> boo
 
 
 @kernel
-def _evaluate(tau_a: float, delta: float, Gk: NDArray, rows: NDArray, cols: NDArray,
-              Y: NDArray, x1: NDArray, w: NDArray, Q: NDArray, work: NDArray,
-              derivatives: bool = True) -> tuple[float, float, float]:
-    """Exact c, c′, c″ at τ_a + δ (global_search._Anchor.evaluate, for one pair); without
-    derivatives, c alone (c′ and c″ nan), a third less work.
+def _evaluate(tau_a: float, delta: float, a: int, series: NDArray, Qs: NDArray,
+              rows: NDArray, packed: NDArray, cholesky: NDArray, mats: NDArray, flat: NDArray,
+              vec: NDArray, out: NDArray, derivatives: bool = True) -> None:
+    """Exact c, c′, c″ at τ_a + δ into out[0], out[1], out[2] (global_search._Anchor.evaluate,
+    for one pair); without derivatives, c alone (c′ and c″ nan), a third less work.
 
-    Gk (T+1, m) and Y (T+1, n): Taylor coefficients of G̃'s lower triangle (entry q at
-    rows[q], cols[q]; G̃'s series are symmetric to the bit, tau_table.build_tau_table, so the
-    upper triangle is the same numbers and summing it again would be wasted: m = n(n+1)/2 of
-    n² terms) and of x̄ around τ_a; x1 the target and w = Ãx̃₁ + c̃ in staircase coordinates;
-    work: (5n + 8, n) scratch (no allocation per evaluation: it would cost as much as the
-    arithmetic).
+    series[a] (T+1, m+n): the Taylor coefficients around τ_a of G̃'s lower-triangle nonzeros
+    (entry q < m at packed[:, q]; G̃'s series are symmetric to the bit,
+    tau_table.build_tau_table, so the upper triangle is the same numbers), then of x̄; one row
+    per term, so that each term is one loop of vector instructions (four short loops a term
+    cost twice as much). vec[9] holds the target x̃₁ and vec[10] w = Ãx̃₁ + c̃, in staircase
+    coordinates. Only the structure's nonzeros are visited (sparsity.py: the same bits as the
+    dense algorithm). Scratch, never allocated here (an allocation per evaluation would cost
+    as much as the arithmetic), nor sliced (numba counts references to a view): mats (3, n, n)
+    holds G̃, G̃′ and L, zero outside the structure; flat (2, m+n) the series' sums, of
+    values and of derivatives; vec (11, n) the vectors.
     """
-    T1, n = Y.shape
-    m = rows.size
-    G = work[8:8 + n]
-    dG = work[8 + n:8 + 2 * n]
-    L = work[8 + 2 * n:8 + 3 * n]
-    Gs = work[8 + 3 * n:8 + 4 * n].reshape(n * n)  # the sums, packed: they vectorise
-    dGs = work[8 + 4 * n:8 + 5 * n].reshape(n * n)
-    xbar = work[5]
-    dxbar = work[6]
-    s = work[7]
+    T1 = series.shape[1]
+    width = series.shape[2]
+    m = packed.shape[1]
+    n = width - m
+    for q in range(width):  # the first term: 0 + 1·s₀ and 0 + 0·s₀ exactly
+        flat[0, q] = series[a, 0, q]
+        flat[1, q] = 0.0
+    power = delta
+    prev = 1.0  # δ^{p−1}
+    if derivatives:
+        for p in range(1, T1):
+            dpow = p * prev
+            for q in range(width):
+                flat[0, q] += power * series[a, p, q]
+                flat[1, q] += dpow * series[a, p, q]
+            prev = power
+            power *= delta
+    else:
+        for p in range(1, T1):
+            for q in range(width):
+                flat[0, q] += power * series[a, p, q]
+            power *= delta
     for q in range(m):
-        Gs[q] = 0.0
-        dGs[q] = 0.0
-    for i in range(n):
-        xbar[i] = 0.0
-        dxbar[i] = 0.0
-        for j in range(n):
-            L[i, j] = 0.0
-    power = 1.0
-    prev = 0.0  # δ^{p−1}
-    for p in range(T1):
-        dpow = p * prev
-        for q in range(m):
-            Gs[q] += power * Gk[p, q]
-        for i in range(n):
-            xbar[i] += power * Y[p, i]
-        if derivatives:
-            for q in range(m):
-                dGs[q] += dpow * Gk[p, q]
-            for i in range(n):
-                dxbar[i] += dpow * Y[p, i]
-        prev = power
-        power *= delta
-    for q in range(m):
-        i, j = rows[q], cols[q]
-        G[i, j] = G[j, i] = Gs[q]
-        dG[i, j] = dG[j, i] = dGs[q]
-    if not scaled_cholesky(G, s, L, False):
-        return math.nan, math.nan, math.nan
-    e_hat = work[0]
-    d = work[1]
+        i, j = packed[0, q], packed[1, q]
+        mats[0, i, j] = mats[0, j, i] = flat[0, q]
+        mats[1, i, j] = mats[1, j, i] = flat[1, q]
+    if not _factor(mats, vec, cholesky):
+        out[0] = out[1] = out[2] = math.nan
+        return
     for i in range(n):  # ê = L⁻¹ S⁻¹ (x₁ − x̄): ‖ê‖² = eᵀG⁻¹e
-        acc = (x1[i] - xbar[i]) / s[i]
-        for k in range(i):
-            acc -= L[i, k] * e_hat[k]
-        e_hat[i] = acc / L[i, i]
+        acc = (vec[9, i] - flat[0, m + i]) / vec[7, i]
+        for t in range(1, rows[LOWER, i, 0] + 1):
+            k = rows[LOWER, i, t]
+            acc -= mats[2, i, k] * vec[0, k]
+        vec[0, i] = acc / mats[2, i, i]
     if not derivatives:
         ee = 0.0
         for i in range(n):
-            ee += e_hat[i] * e_hat[i]
-        return tau_a + delta + ee, math.nan, math.nan  # eqn optc
+            ee += vec[0, i] * vec[0, i]
+        out[0] = tau_a + delta + ee  # eqn optc
+        out[1] = out[2] = math.nan
+        return
     for i in range(n - 1, -1, -1):  # d = S⁻¹ L⁻ᵀ ê = G⁻¹e
-        acc = e_hat[i]
-        for k in range(i + 1, n):
-            acc -= L[k, i] * d[k]
-        d[i] = acc / L[i, i]
+        acc = vec[0, i]
+        for t in range(1, rows[UPPER, i, 0] + 1):
+            k = rows[UPPER, i, t]
+            acc -= mats[2, k, i] * vec[1, k]
+        vec[1, i] = acc / mats[2, i, i]
     for i in range(n):
-        d[i] /= s[i]
+        vec[1, i] /= vec[7, i]
     ee = 0.0
     wd = 0.0
     dQd = 0.0
-    Qd = work[2]
     for i in range(n):
-        ee += e_hat[i] * e_hat[i]
+        ee += vec[0, i] * vec[0, i]
         acc = 0.0
-        for j in range(n):
-            acc += Q[i, j] * d[j]
-        Qd[i] = acc
+        for t in range(1, rows[Q, i, 0] + 1):
+            j = rows[Q, i, t]
+            acc += Qs[i, j] * vec[1, j]
+        vec[2, i] = acc  # Qd
     for i in range(n):
-        wd += w[i] * d[i]
-        dQd += d[i] * Qd[i]
-    cost = tau_a + delta + ee  # eqn optc
-    dcost = 1.0 - 2.0 * wd - dQd
+        wd += vec[10, i] * vec[1, i]
+        dQd += vec[1, i] * vec[2, i]
+    out[0] = tau_a + delta + ee  # eqn optc
+    out[1] = 1.0 - 2.0 * wd - dQd
     # c″ = −2 d′ᵀ(w + Qd) with d′ = G⁻¹r, r = −x̄′ − G′d: −2 (L⁻¹S⁻¹r)·(L⁻¹S⁻¹(w + Qd))
-    h0 = work[3]
-    h1 = work[4]
     for i in range(n):
         acc = 0.0
-        for j in range(n):
-            acc += dG[i, j] * d[j]
-        a0 = (-dxbar[i] - acc) / s[i]
-        a1 = (w[i] + Qd[i]) / s[i]
-        for k in range(i):
-            a0 -= L[i, k] * h0[k]
-            a1 -= L[i, k] * h1[k]
-        h0[i] = a0 / L[i, i]
-        h1[i] = a1 / L[i, i]
+        for t in range(1, rows[SYM, i, 0] + 1):
+            j = rows[SYM, i, t]
+            acc += mats[1, i, j] * vec[1, j]
+        a0 = (-flat[1, m + i] - acc) / vec[7, i]
+        a1 = (vec[10, i] + vec[2, i]) / vec[7, i]
+        for t in range(1, rows[LOWER, i, 0] + 1):
+            k = rows[LOWER, i, t]
+            a0 -= mats[2, i, k] * vec[3, k]
+            a1 -= mats[2, i, k] * vec[4, k]
+        vec[3, i] = a0 / mats[2, i, i]
+        vec[4, i] = a1 / mats[2, i, i]
     dd = 0.0
     for i in range(n):
-        dd += h0[i] * h1[i]
-    return cost, dcost, -2.0 * dd
+        dd += vec[3, i] * vec[4, i]
+    out[2] = -2.0 * dd
 
 
 @kernel
-def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, Gk: NDArray,
-            rows: NDArray, cols: NDArray, Y: NDArray, x1: NDArray, w: NDArray, Q: NDArray,
-            work: NDArray) -> tuple[float, float]:
-    """Minimise c over the grid bracket [τ_{a−1}, τ_{a+1}] (global_search._refine, one pair;
-    Gk, rows, cols: G̃'s packed series as `_evaluate` takes them)."""
+def _factor(mats: NDArray, vec: NDArray, cholesky: NDArray) -> bool:
+    """`scaled_cholesky` of G̃ = mats[0] into vec[7] (S's diagonal) and L = mats[2], visiting
+    only the structure's nonzeros of L, in the dense algorithm's order (the same bits)."""
+    n = vec.shape[1]
+    for i in range(n):
+        vec[7, i] = math.sqrt(mats[0, i, i])
+    for e in range(cholesky.shape[0]):
+        i, j = cholesky[e, 0], cholesky[e, 1]
+        acc = mats[0, i, j] / (vec[7, i] * vec[7, j])
+        for t in range(3, 3 + cholesky[e, 2]):
+            k = cholesky[e, t]
+            acc -= mats[2, i, k] * mats[2, j, k]
+        if i == j:
+            if not acc > 0.0:
+                return False
+            mats[2, j, j] = math.sqrt(acc)
+        else:
+            mats[2, i, j] = acc / mats[2, j, j]
+    return True
+
+
+@kernel
+def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, series: NDArray,
+           Qs: NDArray, rows: NDArray, packed: NDArray, cholesky: NDArray, mats: NDArray,
+           flat: NDArray, vec: NDArray, out: NDArray) -> None:
+    """Minimise c over the grid bracket [τ_{a−1}, τ_{a+1}] (global_search._refine, one pair):
+    (τ, c) into out[3], out[4]. The series and the scratch as `_evaluate` takes them."""
     K = taus.size
     tau_a = taus[a]
     t_lo = taus[max(a - 1, 0)] - tau_a
@@ -169,7 +188,8 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, Gk: NDAr
             t0 = 0.5 * t_lo
     else:
         t0 = 0.5 * (t_hi if a == 0 else t_lo)
-    c0, p1, p2 = _evaluate(tau_a, t0, Gk, rows, cols, Y, x1, w, Q, work)
+    _evaluate(tau_a, t0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out)
+    c0, p1, p2 = out[0], out[1], out[2]
     better = c0 < c_a
     left = t0 < 0.0
     if better:
@@ -184,9 +204,11 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, Gk: NDAr
         else:
             hi = t0
         b, cb = 0.0, c_a
-        _, d1, d2 = _evaluate(tau_a, 0.0, Gk, rows, cols, Y, x1, w, Q, work)
+        _evaluate(tau_a, 0.0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out)
+        d1, d2 = out[1], out[2]
     if a == K - 1 and b == 0.0 and d1 <= 0.0:
-        return tau_a, c_a  # at the top of the range with c still falling: τ_max itself
+        out[3], out[4] = tau_a, c_a  # at the top of the range with c still falling: τ_max
+        return
     for _ in range(_MAX_ITER):
         t = b - d1 / d2
         newton = d2 > 0.0 and t > lo and t < hi
@@ -197,7 +219,8 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, Gk: NDAr
         # Newton converges quadratically: a step of relative size s leaves an error O(s²), so
         # after this one the search stops, and only c is needed where it lands
         last = newton and step <= _STEP_TOL * scale
-        ct, t1, t2 = _evaluate(tau_a, t, Gk, rows, cols, Y, x1, w, Q, work, not last)
+        _evaluate(tau_a, t, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out, not last)
+        ct, t1, t2 = out[0], out[1], out[2]
         better = ct < cb
         left = t < b
         if better:
@@ -212,4 +235,4 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, Gk: NDAr
             hi = t
         if last or hi - lo <= 1e-13 * scale:
             break
-    return tau_a + b, cb
+    out[3], out[4] = tau_a + b, cb

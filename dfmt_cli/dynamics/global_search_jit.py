@@ -29,7 +29,7 @@ from .sparsity import V as V_ROWS
 def _grid_costs(z: NDArray, taus: NDArray, S: NDArray, rows: NDArray, wrow: NDArray,
                 C: NDArray) -> None:
     """C[g] = c(τ_g) = τ_g + Σ_i (Σ_j z_j S_ij[g])² (inf where G(τ_g) is singular), S's
-    nonzero rows S_ij packed in the order visited (row i, then j: `_kernel_layout`)."""
+    nonzero rows S_ij packed in the order visited (row i, then j: search_layout.layout)."""
     n = rows.shape[1]
     K = taus.size
     for g in range(K):

@@ -12,7 +12,7 @@ every sum is the same number in the same order of additions (only the sign of a 
 differ, and no later step divides by an entry that can be zero). L's zeros follow from G̃'s by
 symbolic elimination: L[i, j] is zero wherever G̃[i, j] is and every product L[i, k]·L[j, k]
 before it has a zero factor, so the factor's entries outside `cholesky_pattern` are exact
-zeros in the dense algorithm too. tests/dynamics/test_kernels.py runs the search with the
+zeros in the dense algorithm too. tests/dynamics/test_sparsity.py runs the search with the
 structure found and with a dense one (`Structure.dense`) and asks for the same bits.
 """
 
@@ -99,7 +99,7 @@ def cholesky_pattern(G: NDArray) -> NDArray:
 
 def found(S: NDArray, M: NDArray, G_series: NDArray, Q: NDArray, Phi_series: NDArray,
           V: NDArray, A_s: NDArray, A: NDArray, below: NDArray, W0: NDArray) -> Structure:
-    """The structure of a table's arrays (the layouts of global_search._kernel_layout; S is
+    """The structure of a table's arrays (the layouts of search_layout.layout; S is
     (2n+1, n, K), its grid axis last)."""
     G = nonzero(G_series, 2)
     return _structure(np.any(S != 0.0, axis=2).T, nonzero(M, 2), G | G.T,

@@ -7,6 +7,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -108,6 +109,23 @@ def test_solve_reports_the_seconds_it_spent_compiling(tmp_path, monkeypatch):
     assert res.exit_code == 0 and json.loads(res.output)["compiling_seconds"] > 0.0
 
 
+def _frames(screen: io.StringIO, since: int = 0) -> list[str]:
+    """The progress line's redrawings written after offset `since`, without styling."""
+    text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", screen.getvalue()[since:])
+    return [frame for frame in text.split("\r") if frame.strip()]
+
+
+def _redrawn(screen: io.StringIO, shows, since: int = 0, timeout: float = 10.0) -> bool:
+    """Whether a redrawing after `since` satisfies `shows` within `timeout` seconds: the line
+    refreshes ten times a second, but a busy machine may delay its thread."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if any(shows(frame) for frame in _frames(screen, since)):
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def test_the_progress_line_says_when_it_waits_for_a_compilation(monkeypatch):
     screen = io.StringIO()
     monkeypatch.setitem(display._mode, "quiet", False)
@@ -116,13 +134,12 @@ def test_the_progress_line_says_when_it_waits_for_a_compilation(monkeypatch):
     with display.progress_display() as progress:
         progress("choosing the cost threshold")
         compiling.begin()  # what numba's numba:compile event does (first test)
-        time.sleep(0.4)  # the line refreshes ten times a second
+        assert _redrawn(screen, lambda f: "choosing the cost threshold · compiling kernels" in f)
         compiling.end()
-        during = screen.getvalue()
-        time.sleep(0.4)
-    after = screen.getvalue()[len(during):]
-    assert "choosing the cost threshold · compiling kernels" in during
-    assert "choosing the cost threshold" in after and "compiling kernels" not in after
+        time.sleep(0.2)  # a redrawing begun before end() may still finish
+        since = len(screen.getvalue())
+        assert _redrawn(screen, lambda f: "choosing the cost threshold" in f, since)
+    assert not any("compiling kernels" in f for f in _frames(screen, since))
 
 
 def test_cache_build_says_how_much_of_its_time_compiled_kernels(tmp_path, monkeypatch):

@@ -61,7 +61,7 @@ def test_skipping_the_structural_zeros_changes_no_bit(name):
     x0, x1 = _pairs(s, 2000, seed=1)
     found = _search_pairs(s, x0, x1, 4.0, found=True)
     dense = _search_pairs(s, x0, x1, 4.0, found=False)
-    for a, b in zip(found, dense):
+    for a, b in zip(found, dense, strict=True):
         assert np.array_equal(a, b)
     assert found[2][:40].any()  # the bound below the grid was tested both ways
 
@@ -82,7 +82,7 @@ def test_the_near_search_skipping_structural_zeros_changes_no_bit(name):
         search_under(x0, x1, src, dst, r, images, np.ascontiguousarray(table.M),
                      np.ascontiguousarray(table.b), taus, *refinement, r * _SMALLEST, *out)
         results.append(out)
-    for a, b in zip(*results):
+    for a, b in zip(*results, strict=True):
         assert np.array_equal(a, b)
 
 
@@ -102,7 +102,7 @@ def test_the_cheap_bound_below_the_grid_decides_as_the_exact_one(name):
     x0, x1 = _pairs(s, 3000, seed=4)
     cheap = _search_pairs(s, x0, x1, 4.0, found=True)
     exact = _search_pairs(s, x0, x1, 4.0, found=True, scale=np.inf)  # never settled early
-    for a, b in zip(cheap, exact):
+    for a, b in zip(cheap, exact, strict=True):
         assert np.array_equal(a, b)
     assert exact[2][:40].all()  # pairs whose τ* lies below the grid are searched there
 

@@ -63,18 +63,47 @@ def _times(M: NDArray, x: NDArray, rows: NDArray, pattern: int, i: int) -> float
 
 
 @kernel
+def _drift(x0: NDArray, A: NDArray, c: NDArray, rows: NDArray, z: NDArray) -> float:
+    """z = Ax₀ + c into z, and ‖z‖²."""
+    zz = 0.0
+    for i in range(x0.size):
+        z[i] = _times(A, x0, rows, A_ROWS, i) + c[i]
+        zz += z[i] * z[i]
+    return zz
+
+
+@kernel
+def _term(below: NDArray, p: int, z: NDArray, rows: NDArray) -> float:
+    """‖below[p] z‖²: the bound's term p (h^{p+1}/(p+1)! W₀A^p z), squared (z may be longer
+    than n: scratch)."""
+    vv = 0.0
+    for i in range(below.shape[1]):
+        acc = 0.0
+        for t in range(1, rows[BELOW, i, 0] + 1):
+            j = rows[BELOW, i, t]
+            acc += below[p, i, j] * z[j]
+        vv += acc * acc
+    return vv
+
+
+@kernel
+def _offset(x0: NDArray, x1: NDArray, W0: NDArray, rows: NDArray, diff: NDArray) -> float:
+    """‖W₀(x₁ − x₀)‖²."""
+    for j in range(x0.size):
+        diff[j] = x1[j] - x0[j]
+    dd = 0.0
+    for i in range(x0.size):
+        acc = _times(W0, diff, rows, W0_ROWS, i)
+        dd += acc * acc
+    return dd
+
+
+@kernel
 def _bound_from_reach(x0: NDArray, x1: NDArray, W0: NDArray, rows: NDArray,
                       diff: NDArray, reach: float) -> float:
     """The pair's part of the bound below the grid (global_search.lower_bound_below):
     max(‖W₀(x₁ − x₀)‖ − reach, 0)²."""
-    n = x0.size
-    for j in range(n):
-        diff[j] = x1[j] - x0[j]
-    dd = 0.0
-    for i in range(n):
-        acc = _times(W0, diff, rows, W0_ROWS, i)
-        dd += acc * acc
-    gap = max(math.sqrt(dd) - reach, 0.0)
+    gap = max(math.sqrt(_offset(x0, x1, W0, rows, diff)) - reach, 0.0)
     return gap * gap
 
 
@@ -87,25 +116,9 @@ def _beyond_reach(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: NDArray,
     bound need not be computed, and `_bound_from_reach` < cost would be False too (a margin
     of 1e-9 covers the roundings of both). 99.5 % of bench-steering's quadrotor pairs and all
     of its Clohessy–Wiltshire pairs are settled here, at a fifth of the cost."""
-    n = x0.size
-    zz = 0.0
-    for i in range(n):
-        z[i] = _times(A, x0, rows, A_ROWS, i) + c[i]
-        zz += z[i] * z[i]
-    vv = 0.0
-    for i in range(n):
-        acc = 0.0
-        for t in range(1, rows[BELOW, i, 0] + 1):
-            j = rows[BELOW, i, t]
-            acc += below[0, i, j] * z[j]
-        vv += acc * acc
-    for j in range(n):
-        diff[j] = x1[j] - x0[j]
-    dd = 0.0
-    for i in range(n):
-        acc = _times(W0, diff, rows, W0_ROWS, i)
-        dd += acc * acc
-    gap = math.sqrt(dd) - (math.sqrt(vv) + reach_scale * math.sqrt(zz)) * (1.0 + 1e-9)
+    zz = _drift(x0, A, c, rows, z)
+    reach = (math.sqrt(_term(below, 0, z, rows)) + reach_scale * math.sqrt(zz)) * (1.0 + 1e-9)
+    gap = math.sqrt(_offset(x0, x1, W0, rows, diff)) - reach
     return gap > 0.0 and gap * gap >= cost * (1.0 + 1e-9)
 
 
@@ -114,21 +127,10 @@ def _reach_below(x0: NDArray, A: NDArray, c: NDArray, below: NDArray, below_tail
                  rows: NDArray, z: NDArray) -> float:
     """The source's part of the bound below the grid: Σ_p h^{p+1}/(p+1)! ‖W₀A^p z‖ + tail·‖z‖,
     z = Ax₀ + c, which bounds ‖W₀(x̄(τ) − x₀)‖ over (0, τ₀] (G(τ) ≼ G(τ₀) there)."""
-    n = x0.size
-    zz = 0.0
-    for i in range(n):
-        z[i] = _times(A, x0, rows, A_ROWS, i) + c[i]
-        zz += z[i] * z[i]
+    zz = _drift(x0, A, c, rows, z)
     reach = 0.0
     for p in range(below.shape[0]):
-        vv = 0.0
-        for i in range(n):
-            acc = 0.0
-            for t in range(1, rows[BELOW, i, 0] + 1):
-                j = rows[BELOW, i, t]
-                acc += below[p, i, j] * z[j]
-            vv += acc * acc
-        reach += math.sqrt(vv)
+        reach += math.sqrt(_term(below, p, z, rows))
     return reach + below_tail * math.sqrt(zz)
 
 

@@ -16,7 +16,29 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..jit import kernel
-from .refine_jit import scaled_cholesky
+
+
+@kernel
+def _symmetrised_cholesky(G: NDArray, s: NDArray, L: NDArray) -> bool:
+    """The equilibrated Cholesky factor ½(G + Gᵀ) = S L Lᵀ S, S = diag(√G_ii), into s and
+    the lower triangle of L (batched.equilibrated_cholesky for one matrix; G's two triangles
+    come from the doublings apart); False if it is not numerically positive definite."""
+    n = s.size
+    for i in range(n):
+        s[i] = math.sqrt(G[i, i])
+    for j in range(n):
+        acc = G[j, j] / (s[j] * s[j])
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        if not acc > 0.0:
+            return False
+        L[j, j] = math.sqrt(acc)
+        for i in range(j + 1, n):
+            acc = 0.5 * (G[i, j] + G[j, i]) / (s[i] * s[j])
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    return True
 
 
 @kernel
@@ -104,7 +126,7 @@ def initial_costates(x0: NDArray, x1: NDArray, tau: NDArray, V: NDArray, Phi_p: 
                 acc += Phi[i, j] * x0s[j]
             e[i] = x1s[i] - acc - k[i]
         # G = S L Lᵀ S with S = diag(√G_ii), G symmetrised (the doublings compute both halves)
-        if not scaled_cholesky(G, s_, L, True):
+        if not _symmetrised_cholesky(G, s_, L):
             for i in range(n):
                 out[q, i] = math.nan
             continue

@@ -99,27 +99,28 @@ def _offset(x0: NDArray, x1: NDArray, W0: NDArray, rows: NDArray, diff: NDArray)
 
 
 @kernel
-def _bound_from_reach(x0: NDArray, x1: NDArray, W0: NDArray, rows: NDArray,
-                      diff: NDArray, reach: float) -> float:
-    """The pair's part of the bound below the grid (global_search.lower_bound_below):
-    max(‖W₀(x₁ − x₀)‖ − reach, 0)²."""
-    gap = max(math.sqrt(_offset(x0, x1, W0, rows, diff)) - reach, 0.0)
+def _gap_squared(offset: float, reach: float) -> float:
+    """The bound below the grid (global_search.lower_bound_below): max(‖W₀(x₁ − x₀)‖ − reach,
+    0)², from offset = ‖W₀(x₁ − x₀)‖."""
+    gap = max(offset - reach, 0.0)
     return gap * gap
 
 
 @kernel
-def _beyond_reach(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: NDArray,
-                  below: NDArray, rows: NDArray, z: NDArray, diff: NDArray,
-                  reach_scale: float, cost: float) -> bool:
-    """Whether the bound below the grid is at least `cost` for certain, from a cheap bound of
-    `_reach_below`'s sum: its first term exactly and reach_scale·‖z‖ for the others. Then the
-    bound need not be computed, and `_bound_from_reach` < cost would be False too (a margin
-    of 1e-9 covers the roundings of both). 99.5 % of bench-steering's quadrotor pairs and all
-    of its Clohessy–Wiltshire pairs are settled here, at a fifth of the cost."""
-    zz = _drift(x0, A, c, rows, z)
-    reach = (math.sqrt(_term(below, 0, z, rows)) + reach_scale * math.sqrt(zz)) * (1.0 + 1e-9)
-    gap = math.sqrt(_offset(x0, x1, W0, rows, diff)) - reach
-    return gap > 0.0 and gap * gap >= cost * (1.0 + 1e-9)
+def _bound_from_reach(x0: NDArray, x1: NDArray, W0: NDArray, rows: NDArray,
+                      diff: NDArray, reach: float) -> float:
+    """The pair's part of the bound below the grid, given its source's reach."""
+    return _gap_squared(math.sqrt(_offset(x0, x1, W0, rows, diff)), reach)
+
+
+@kernel
+def _reach(below: NDArray, below_tail: float, rows: NDArray, z: NDArray, zz: float,
+           first: float) -> float:
+    """Σ_p h^{p+1}/(p+1)! ‖W₀A^p z‖ + tail·‖z‖, given its term p = 0 (first)."""
+    reach = first
+    for p in range(1, below.shape[0]):
+        reach += math.sqrt(_term(below, p, z, rows))
+    return reach + below_tail * math.sqrt(zz)
 
 
 @kernel
@@ -128,10 +129,25 @@ def _reach_below(x0: NDArray, A: NDArray, c: NDArray, below: NDArray, below_tail
     """The source's part of the bound below the grid: Σ_p h^{p+1}/(p+1)! ‖W₀A^p z‖ + tail·‖z‖,
     z = Ax₀ + c, which bounds ‖W₀(x̄(τ) − x₀)‖ over (0, τ₀] (G(τ) ≼ G(τ₀) there)."""
     zz = _drift(x0, A, c, rows, z)
-    reach = 0.0
-    for p in range(below.shape[0]):
-        reach += math.sqrt(_term(below, p, z, rows))
-    return reach + below_tail * math.sqrt(zz)
+    return _reach(below, below_tail, rows, z, zz, math.sqrt(_term(below, 0, z, rows)))
+
+
+@kernel
+def _below_may_be_cheaper(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: NDArray,
+                          below: NDArray, below_tail: float, rows: NDArray, z: NDArray,
+                          diff: NDArray, reach_scale: float, cost: float) -> bool:
+    """Whether the bound below the grid is under `cost` (`_reach_below` and
+    `_bound_from_reach` for one pair), settled first by a cheap bound of the reach: its first
+    term exactly and reach_scale·‖z‖ for the others. A margin of 1e-9 covers the roundings of
+    both, so the answer is the exact bound's; 99.5 % of bench-steering's quadrotor pairs and
+    all of its Clohessy–Wiltshire pairs are settled there, at a fifth of the cost."""
+    zz = _drift(x0, A, c, rows, z)
+    first = math.sqrt(_term(below, 0, z, rows))
+    offset = math.sqrt(_offset(x0, x1, W0, rows, diff))
+    gap = offset - (first + reach_scale * math.sqrt(zz)) * (1.0 + 1e-9)
+    if gap > 0.0 and gap * gap >= cost * (1.0 + 1e-9):
+        return False
+    return _gap_squared(offset, _reach(below, below_tail, rows, z, zz, first)) < cost
 
 
 @kernel
@@ -222,7 +238,7 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
     G_packed (G̃'s series), phi_packed and k_packed (Φ's and k's: `_basins`) and staircase V,
     Ã, Q̃, c̃ serve the refinement; A, c, W₀ (NaN when G(τ₀) is singular) and below =
     h^{p+1}/(p+1)! W₀A^p, below_tail (0 for nilpotent A) the bound below the grid, and
-    reach_scale a bound of its reach's factors (`_beyond_reach`); rows, packed, cholesky the
+    reach_scale a bound of its reach's factors (`_below_may_be_cheaper`); rows, packed, cholesky the
     arrays' structure (sparsity.Structure). out_lower[k]: whether the range below τ₀ may
     hold a cheaper time, to be searched with the next table down.
     """
@@ -248,13 +264,9 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
         out_cost[k] = out[4]
         lower = False
         if taus[0] > floor:
-            lower = True  # lower_bound_below: G(τ) ≼ G(τ₀) below the grid
-            if W0_ok:
-                if _beyond_reach(x0, x1, A, c, W0, below, rows, z, diff, reach_scale, out[4]):
-                    lower = False
-                else:
-                    reach = _reach_below(x0, A, c, below, below_tail, rows, z)
-                    lower = _bound_from_reach(x0, x1, W0, rows, diff, reach) < out[4]
+            # lower_bound_below: G(τ) ≼ G(τ₀) below the grid
+            lower = not W0_ok or _below_may_be_cheaper(x0, x1, A, c, W0, below, below_tail,
+                                                       rows, z, diff, reach_scale, out[4])
         out_lower[k] = lower
 
 

@@ -21,30 +21,6 @@ _STEP_TOL = 1e-5
 
 
 @kernel
-def scaled_cholesky(G: NDArray, s: NDArray, L: NDArray, symmetrise: bool) -> bool:
-    """The equilibrated Cholesky factor G = S L Lᵀ S, S = diag(√G_ii), into s and the lower
-    triangle of L (batched.equilibrated_cholesky for one matrix); False if G is not
-    numerically positive definite. `symmetrise` factors ½(G + Gᵀ) instead of G's lower
-    triangle (for a G whose two triangles were computed apart)."""
-    n = s.size
-    for i in range(n):
-        s[i] = math.sqrt(G[i, i])
-    for j in range(n):
-        acc = G[j, j] / (s[j] * s[j])
-        for k in range(j):
-            acc -= L[j, k] * L[j, k]
-        if not acc > 0.0:
-            return False
-        L[j, j] = math.sqrt(acc)
-        for i in range(j + 1, n):
-            acc = (0.5 * (G[i, j] + G[j, i]) if symmetrise else G[i, j]) / (s[i] * s[j])
-            for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            L[i, j] = acc / L[j, j]
-    return True
-
-
-@kernel
 def _evaluate(tau_a: float, delta: float, a: int, series: NDArray, Qs: NDArray,
               rows: NDArray, packed: NDArray, cholesky: NDArray, mats: NDArray, flat: NDArray,
               vec: NDArray, out: NDArray, derivatives: bool = True) -> None:
@@ -149,8 +125,11 @@ def _evaluate(tau_a: float, delta: float, a: int, series: NDArray, Qs: NDArray,
 
 @kernel
 def _factor(mats: NDArray, vec: NDArray, cholesky: NDArray) -> bool:
-    """`scaled_cholesky` of G̃ = mats[0] into vec[7] (S's diagonal) and L = mats[2], visiting
-    only the structure's nonzeros of L, in the dense algorithm's order (the same bits)."""
+    """The equilibrated Cholesky factor G̃ = S L Lᵀ S, S = diag(√G̃_ii), of G̃ = mats[0]
+    (its lower triangle) into vec[7] (S's diagonal) and L = mats[2]
+    (batched.equilibrated_cholesky for one matrix), visiting only the structure's nonzeros
+    of L, in the dense algorithm's order (the same bits); False if G̃ is not numerically
+    positive definite."""
     n = vec.shape[1]
     for i in range(n):
         vec[7, i] = math.sqrt(mats[0, i, i])

@@ -79,7 +79,7 @@ def _below_the_grid(system: System, W0: NDArray, h: float) -> tuple[NDArray, flo
 @lru_cache(maxsize=32)
 def reach_scale(system: System, tau_lo: float, tau_hi: float) -> float:
     """β with Σ_{p≥1} h^{p+1}/(p+1)! ‖W₀A^p z‖ + tail·‖z‖ ≤ β‖z‖ (global_search_jit's
-    `_beyond_reach`) on the table of [tau_lo, tau_hi]: Σ_{p≥1} of those terms' ‖·‖₂ and the
+    `_below_may_be_cheaper`) on the table of [tau_lo, tau_hi]: Σ_{p≥1} of those terms' ‖·‖₂ and the
     tail, enlarged by 1e-9 so that it bounds the rounded sum too."""
     below, tail = kernel_layout(system, tau_lo, tau_hi)[12:14]
     if np.isnan(below).any():

@@ -97,14 +97,14 @@ def cholesky_pattern(G: NDArray) -> NDArray:
     return L
 
 
-def found(S: NDArray, M: NDArray, G_series: NDArray, Q: NDArray, Phi_series: NDArray,
-          V: NDArray, A_s: NDArray, A: NDArray, below: NDArray, W0: NDArray) -> Structure:
+def found(S: NDArray, M: NDArray, G_series: NDArray, q: NDArray, Phi_series: NDArray,
+          v: NDArray, a_s: NDArray, a: NDArray, below: NDArray, w0: NDArray) -> Structure:
     """The structure of a table's arrays (the layouts of search_layout.layout; S is
-    (2n+1, n, K), its grid axis last)."""
-    G = nonzero(G_series, 2)
-    return _structure(np.any(S != 0.0, axis=2).T, nonzero(M, 2), G | G.T,
-                      nonzero(Q, 2), nonzero(Phi_series, 2), nonzero(V, 2).T,
-                      nonzero(A_s, 2), nonzero(A, 2), nonzero(below, 2), nonzero(W0, 2))
+    (2n+1, n, K), its grid axis last; q, v, a_s: Q̃, V and Ã; a, w0: A and W₀)."""
+    g = nonzero(G_series, 2)
+    return _structure(np.any(S != 0.0, axis=2).T, nonzero(M, 2), g | g.T,
+                      nonzero(q, 2), nonzero(Phi_series, 2), nonzero(v, 2).T,
+                      nonzero(a_s, 2), nonzero(a, 2), nonzero(below, 2), nonzero(w0, 2))
 
 
 def _structure(grid: NDArray, images: NDArray, g: NDArray, q: NDArray, phi: NDArray,

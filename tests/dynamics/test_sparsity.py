@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dfmt_cli import System, presets
 from dfmt_cli.dynamics.global_search import _RANGE, _SMALLEST, near_target_images
-from dfmt_cli.dynamics.global_search_jit import search_pairs, search_under
+from dfmt_cli.dynamics.global_search_jit import _reach_below, search_pairs, search_under
+from dfmt_cli.dynamics.propagation import free_motion_bound
 from dfmt_cli.dynamics.search_layout import layout, reach_scale
 from dfmt_cli.dynamics.sparsity import Structure, cholesky_pattern
 from dfmt_cli.dynamics.tau_table import cached_tau_table
@@ -105,6 +107,28 @@ def test_the_cheap_bound_below_the_grid_decides_as_the_exact_one(name):
     for a, b in zip(cheap, exact, strict=True):
         assert np.array_equal(a, b)
     assert exact[2][:40].all()  # pairs whose τ* lies below the grid are searched there
+
+
+@pytest.mark.parametrize("name", sorted(SYSTEMS))
+def test_the_reach_below_the_grid_is_the_numpy_forms_and_bounds_the_free_motion(name):
+    """The compiled reach is propagation.free_motion_bound's, and both bound how far the
+    zero-input response moves below the grid's first time h, ‖W₀(x̄(τ) − x₀)‖ for τ ≤ h,
+    computed here from the augmented matrix exponential."""
+    s = SYSTEMS[name]
+    lay = layout(s, 0.04, 4.0)
+    A, c, W0, below, tail, rows = lay[9], lay[10], lay[11], lay[12], lay[13], lay[14]
+    h = float(lay[0][0])
+    x0 = np.random.default_rng(5).uniform(-1, 1, (40, s.n))
+    z = np.empty(s.n)
+    compiled = np.array([_reach_below(x, A, c, below, tail, rows, z) for x in x0])
+    oracle = free_motion_bound(s, W0, x0 @ s.A.T + s.c, h)
+    assert np.allclose(compiled, oracle, rtol=1e-12, atol=0.0)
+    augmented = np.zeros((s.n + 1, s.n + 1))
+    augmented[:s.n, :s.n], augmented[:s.n, s.n] = s.A, s.c
+    for tau in np.linspace(h / 50, h, 50):
+        flow = scipy.linalg.expm(augmented * tau)
+        moved = x0 @ flow[:s.n, :s.n].T + flow[:s.n, s.n] - x0
+        assert np.all(np.linalg.norm(moved @ W0.T, axis=1) <= compiled * (1 + 1e-9))
 
 
 @settings(max_examples=60, deadline=None)

@@ -102,6 +102,9 @@ event.register("numba:compile", _Compilations())
 # on threads (threads.map_blocks); error_model numpy: a division by zero gives inf or nan, as
 # in the numpy forms the kernels are tested against, instead of raising.
 kernel = njit(cache=True, nogil=True, error_model="numpy")
+# a helper of a few short loops that its callers use: numba inlines its IR into theirs (its
+# arrays are then neither copied nor reference-counted per call: a third of its time)
+inlined = njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 
 @kernel

@@ -246,7 +246,7 @@ def _compiled_level(system: System, X0: NDArray, X1: NDArray, i0: NDArray, i1: N
                  tau, cost, lower)
     sub = np.flatnonzero(lower)
     if sub.size:
-        t_sub, c_sub = _compiled_level(system, X0, X1, i0[sub], i1[sub], layout[0][1], floor)
+        t_sub, c_sub = _compiled_level(system, X0, X1, i0[sub], i1[sub], layout.taus[1], floor)
         won = c_sub < cost[sub]
         tau[sub[won]] = t_sub[won]
         cost[sub[won]] = c_sub[won]

@@ -4,7 +4,11 @@ The same method as the numpy form in global_search.py, which stays as its test o
 (tests/dynamics/test_kernels.py): c(τ_k) on the table's grid, every grid basin refined by
 safeguarded Newton on exact c, c′, c″ from the Taylor series around its grid point, the lowest
 basin kept (ties to the shorter time), and a rigorous lower bound that says whether the range
-below the grid must be searched too (the caller does that with the next table down). Grid
+below the grid must be searched too (the caller does that with the next table down). Two
+things differ, and neither moves a result beyond rounding: a basin's Newton iteration starts
+at the minimum of a Hermite polynomial through the grid's own c′ and c″ (hermite_jit: two
+evaluations a basin instead of about four), and it also stops where the Newton decrease left
+is below c's rounding. Grid
 costs loop over the grid points innermost, so each pair's grid is evaluated with vector
 instructions; each pair is computed on its own, so its result does not depend on the batch.
 Every product skips the table's structural zeros (sparsity.py: the same bits as dense loops).
@@ -18,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..jit import kernel
+from .hermite_jit import centre_derivatives, hermite_start
 from .refine_jit import refine
 from .sparsity import A_S, BELOW, GRID, IMAGES, PHI
 from .sparsity import W0 as W0_ROWS
@@ -26,10 +31,11 @@ from .sparsity import V as V_ROWS
 
 
 @kernel
-def _grid_costs(z: NDArray, taus: NDArray, S: NDArray, rows: NDArray, wrow: NDArray,
+def _grid_costs(z: NDArray, taus: NDArray, S: NDArray, rows: NDArray, U: NDArray,
                 C: NDArray) -> None:
-    """C[g] = c(τ_g) = τ_g + Σ_i (Σ_j z_j S_ij[g])² (inf where G(τ_g) is singular), S's
-    nonzero rows S_ij packed in the order visited (row i, then j: search_layout.layout)."""
+    """C[g] = c(τ_g) = τ_g + Σ_i U[i, g]², U[i, g] = Σ_j z_j S_ij[g] (inf where G(τ_g) is
+    singular; U's rows of zeros are not written), S's nonzero rows S_ij packed in the order
+    visited (row i, then j: search_layout.layout)."""
     n = rows.shape[1]
     K = taus.size
     for g in range(K):
@@ -39,14 +45,14 @@ def _grid_costs(z: NDArray, taus: NDArray, S: NDArray, rows: NDArray, wrow: NDAr
         if rows[GRID, i, 0] == 0:
             continue  # a row of zeros adds nothing
         for g in range(K):
-            wrow[g] = 0.0
+            U[i, g] = 0.0
         for t in range(1, rows[GRID, i, 0] + 1):
             zj = z[rows[GRID, i, t]]
             for g in range(K):  # the grid innermost: vector instructions over τ_g
-                wrow[g] += zj * S[e, g]
+                U[i, g] += zj * S[e, g]
             e += 1
         for g in range(K):
-            C[g] += wrow[g] * wrow[g]
+            C[g] += U[i, g] * U[i, g]
     for g in range(K):
         if not (C[g] < math.inf):  # NaN rows of a numerically singular G(τ_g)
             C[g] = math.inf
@@ -151,10 +157,11 @@ def _below_may_be_cheaper(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: 
 
 
 @kernel
-def _basins(C: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray, As: NDArray,
-            Qs: NDArray, cs: NDArray, phi_packed: NDArray, k_packed: NDArray, rows: NDArray,
-            packed: NDArray, cholesky: NDArray, series: NDArray, y_source: NDArray,
-            source: int, mats: NDArray, flat: NDArray, vec: NDArray, terms: NDArray,
+def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray,
+            As: NDArray, Qs: NDArray, cs: NDArray, phi_packed: NDArray, k_packed: NDArray,
+            Ws: NDArray, hermite: NDArray, rows: NDArray, packed: NDArray,
+            cholesky: NDArray, series: NDArray, y_source: NDArray, source: int,
+            mats: NDArray, flat: NDArray, vec: NDArray, terms: NDArray, slopes: NDArray,
             out: NDArray) -> None:
     """Every local minimum of the grid costs C refined (global_search._search's basins): the
     lowest (τ, c), ties to the shorter time, into out[3], out[4].
@@ -163,6 +170,9 @@ def _basins(C: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray, As:
     refine_jit) and x̄'s, the latter valid where y_source equals `source` (the index of x0):
     pairs from one source share them.
     vec[8], vec[9], vec[10]: x̃₀, x̃₁ and w; vec[:8] and the rest of the scratch: `refine`'s.
+    c′ and c″ at each basin's grid point come from the grid's U and the whitening Ws, and an
+    interior basin starts at the minimum of its Hermite polynomial (hermite_jit; slopes is its
+    scratch).
     """
     n = x0.size
     K = taus.size
@@ -204,8 +214,13 @@ def _basins(C: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray, As:
                 for p in range(T1):
                     series[a, p, m + i] = terms[p] + k_packed[a, i, p]
             y_source[a] = source
-        refine(taus, a, c_lo, ca, c_hi, series, Qs, rows, packed, cholesky, mats, flat, vec,
-               out)
+        d1, d2 = centre_derivatives(Ws, U, a, series, packed, Qs, rows, vec, slopes)
+        start = math.nan
+        if 0 < a < K - 1 and c_lo < math.inf and c_hi < math.inf:
+            start = hermite_start(taus, a, c_lo, ca, c_hi, d1, d2, U, Ws, hermite, Qs, rows,
+                                  vec, slopes)
+        refine(taus, a, c_lo, ca, c_hi, start, d1, d2, series, Qs, rows, packed, cholesky,
+               mats, flat, vec, out)
         t_g, c_g = out[3], out[4]
         if c_g < best_cost or (c_g == best_cost and t_g < best_tau):
             best_tau, best_cost = t_g, c_g
@@ -214,28 +229,32 @@ def _basins(C: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray, As:
 
 @kernel
 def _scratch(G_packed: NDArray, n: int) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray,
-                                                 NDArray, NDArray]:
+                                                 NDArray, NDArray, NDArray, NDArray]:
     """`_basins`' scratch: series (G̃'s series copied, room for x̄'s), y_source, mats (zero
-    outside the structure, which is never written), flat, vec, terms and out."""
+    outside the structure, which is never written), flat, vec, terms, slopes, out, and U
+    (the grid's vectors u_g by component, zero in the rows the grid skips)."""
     K, T1, m = G_packed.shape
     series = np.empty((K, T1, m + n))
     series[:, :, :m] = G_packed
     return (series, np.full(K, -1, dtype=np.int64), np.zeros((3, n, n)),
-            np.empty((2, m + n)), np.zeros((11, n)), np.empty(T1), np.empty(5))
+            np.empty((2, m + n)), np.zeros((11, n)), np.empty(T1), np.empty((3, n)),
+            np.empty(5), np.zeros((n, K)))
 
 
 @kernel
 def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArray,
                  S: NDArray, G_packed: NDArray, phi_packed: NDArray, k_packed: NDArray,
-                 V: NDArray, As: NDArray, Qs: NDArray, cs: NDArray, A: NDArray, c: NDArray,
-                 W0: NDArray, below: NDArray, below_tail: float, rows: NDArray, packed: NDArray,
+                 Ws: NDArray, hermite: NDArray, V: NDArray, As: NDArray, Qs: NDArray,
+                 cs: NDArray, A: NDArray, c: NDArray, W0: NDArray, below: NDArray,
+                 below_tail: float, rows: NDArray, packed: NDArray,
                  cholesky: NDArray, reach_scale: float, floor: float, out_tau: NDArray,
                  out_cost: NDArray, out_lower: NDArray) -> None:
     """One table level of the global search for the pairs X0[i0[k]] → X1[i1[k]].
 
     S: the grid rows [W_kᵀ; −M_kᵀ; −b_k] (tau_table.TauTable), c(τ_k) = τ_k + ‖Σ_j z_j
     S[j, :, k]‖² with z = (x₁, x₀, 1), only the nonzero S[j, i, :], packed (`_grid_costs`).
-    G_packed (G̃'s series), phi_packed and k_packed (Φ's and k's: `_basins`) and staircase V,
+    G_packed (G̃'s series), phi_packed and k_packed (Φ's and k's: `_basins`), Ws and hermite
+    (the Hermite start: hermite_jit) and staircase V,
     Ã, Q̃, c̃ serve the refinement; A, c, W₀ (NaN when G(τ₀) is singular) and below =
     h^{p+1}/(p+1)! W₀A^p, below_tail (0 for nilpotent A) the bound below the grid, and
     reach_scale a bound of its reach's factors (`_below_may_be_cheaper`); rows, packed, cholesky the
@@ -244,11 +263,10 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
     """
     n = X0.shape[1]
     K = taus.size
-    wrow = np.empty(K)
     C = np.empty(K)
     z = np.empty(2 * n + 1)
     diff = np.empty(n)
-    series, y_source, mats, flat, vec, terms, out = _scratch(G_packed, n)
+    series, y_source, mats, flat, vec, terms, slopes, out, U = _scratch(G_packed, n)
     W0_ok = not np.isnan(W0).any()
     for k in range(i0.size):
         x0 = X0[i0[k]]
@@ -257,9 +275,10 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
             z[j] = x1[j]
             z[n + j] = x0[j]
         z[2 * n] = 1.0
-        _grid_costs(z, taus, S, rows, wrow, C)
-        _basins(C, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, rows, packed, cholesky,
-                series, y_source, i0[k], mats, flat, vec, terms, out)
+        _grid_costs(z, taus, S, rows, U, C)
+        _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, hermite, rows,
+                packed, cholesky, series, y_source, i0[k], mats, flat, vec, terms, slopes,
+                out)
         out_tau[k] = out[3]
         out_cost[k] = out[4]
         lower = False
@@ -273,8 +292,9 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
 @kernel
 def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
                  target_images: NDArray, M: NDArray, b: NDArray, taus: NDArray,
-                 G_packed: NDArray, phi_packed: NDArray, k_packed: NDArray, V: NDArray,
-                 As: NDArray, Qs: NDArray, cs: NDArray, A: NDArray, c: NDArray, W0: NDArray,
+                 G_packed: NDArray, phi_packed: NDArray, k_packed: NDArray, Ws: NDArray,
+                 hermite: NDArray, V: NDArray, As: NDArray, Qs: NDArray, cs: NDArray,
+                 A: NDArray, c: NDArray, W0: NDArray,
                  below: NDArray, below_tail: float, rows: NDArray, packed: NDArray,
                  cholesky: NDArray, floor: float, out_tau: NDArray, out_cost: NDArray,
                  out_lower: NDArray) -> None:
@@ -287,7 +307,7 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
     n = X0.shape[1]
     K = taus.size
     C = np.empty(K)
-    series, y_source, mats, flat, vec, terms, out = _scratch(G_packed, n)
+    series, y_source, mats, flat, vec, terms, slopes, out, U = _scratch(G_packed, n)
     images = np.empty((K, n))  # M_k x₀ + b_k
     z = np.empty(n)
     diff = np.empty(n)
@@ -312,12 +332,14 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
             ww = 0.0
             for i in range(n):
                 u = target_images[dst[k], g, i] - images[g, i]
+                U[i, g] = u
                 ww += u * u
             C[g] = taus[g] + ww
             if not (C[g] < math.inf):  # NaN rows of a numerically singular G(τ_g)
                 C[g] = math.inf
-        _basins(C, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, rows, packed, cholesky,
-                series, y_source, src[k], mats, flat, vec, terms, out)
+        _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, hermite, rows,
+                packed, cholesky, series, y_source, src[k], mats, flat, vec, terms, slopes,
+                out)
         out_tau[k] = out[3]
         out_cost[k] = out[4]
         lower = False

@@ -18,6 +18,7 @@ from .sparsity import LOWER, SYM, UPPER, Q
 _GOLDEN = 0.3819660112501051
 _MAX_ITER = 100
 _STEP_TOL = 1e-5
+_ROUNDING = 2.0 ** -52  # float64's relative spacing
 
 
 @kernel
@@ -149,17 +150,23 @@ def _factor(mats: NDArray, vec: NDArray, cholesky: NDArray) -> bool:
 
 
 @kernel
-def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, series: NDArray,
-           Qs: NDArray, rows: NDArray, packed: NDArray, cholesky: NDArray, mats: NDArray,
-           flat: NDArray, vec: NDArray, out: NDArray) -> None:
+def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, start: float,
+           d1_a: float, d2_a: float, series: NDArray, Qs: NDArray, rows: NDArray,
+           packed: NDArray, cholesky: NDArray, mats: NDArray, flat: NDArray, vec: NDArray,
+           out: NDArray) -> None:
     """Minimise c over the grid bracket [τ_{a−1}, τ_{a+1}] (global_search._refine, one pair):
-    (τ, c) into out[3], out[4]. The series and the scratch as `_evaluate` takes them."""
+    (τ, c) into out[3], out[4]. The first trial is τ_a + start when that lies inside the
+    bracket (hermite_jit.hermite_start), else the parabola's vertex as in the numpy form;
+    d1_a, d2_a are c′ and c″ at τ_a (hermite_jit.centre_derivatives), which the numpy form
+    evaluates. The series and the scratch as `_evaluate` takes them."""
     K = taus.size
     tau_a = taus[a]
     t_lo = taus[max(a - 1, 0)] - tau_a
     t_hi = taus[min(a + 1, K - 1)] - tau_a
     lo, hi = t_lo, t_hi
-    if 0 < a < K - 1:  # the vertex of the parabola through the three grid values
+    if start > t_lo and start < t_hi:  # NaN: no Hermite start
+        t0 = start
+    elif 0 < a < K - 1:  # the vertex of the parabola through the three grid values
         num = (0.0 - t_lo) ** 2 * (c_a - c_hi) - (0.0 - t_hi) ** 2 * (c_a - c_lo)
         den = (0.0 - t_lo) * (c_a - c_hi) - (0.0 - t_hi) * (c_a - c_lo)
         t0 = 0.0 - 0.5 * num / den
@@ -167,6 +174,14 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, series: 
             t0 = 0.5 * t_lo
     else:
         t0 = 0.5 * (t_hi if a == 0 else t_lo)
+    if a == K - 1 and d1_a <= 0.0:
+        # at the top of the range with c still falling, τ_max is the constrained minimum
+        # unless the trial point is cheaper: c alone decides that
+        _evaluate(tau_a, t0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out,
+                  False)
+        if not (out[0] < c_a):
+            out[3], out[4] = tau_a, c_a
+            return
     _evaluate(tau_a, t0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out)
     c0, p1, p2 = out[0], out[1], out[2]
     better = c0 < c_a
@@ -182,13 +197,10 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, series: 
             lo = t0
         else:
             hi = t0
-        b, cb = 0.0, c_a
-        _evaluate(tau_a, 0.0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out)
-        d1, d2 = out[1], out[2]
-    if a == K - 1 and b == 0.0 and d1 <= 0.0:
-        out[3], out[4] = tau_a, c_a  # at the top of the range with c still falling: τ_max
-        return
+        b, cb, d1, d2 = 0.0, c_a, d1_a, d2_a
     for _ in range(_MAX_ITER):
+        if d2 > 0.0 and 0.5 * d1 * d1 <= _ROUNDING * cb * d2:
+            break  # the Newton decrease ½c′²/c″ left is below c's rounding: c(b) is the minimum
         t = b - d1 / d2
         newton = d2 > 0.0 and t > lo and t < hi
         if not newton:

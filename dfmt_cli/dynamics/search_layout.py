@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,14 +18,39 @@ from .system import System
 from .tau_table import cached_tau_table
 
 
+class Layout(NamedTuple):
+    """`search_pairs`' parameters taus … cholesky, in its order (a tuple: `*layout` passes
+    them; the names document them)."""
+
+    taus: NDArray
+    S: NDArray
+    G_packed: NDArray
+    phi_packed: NDArray
+    k_packed: NDArray
+    Ws: NDArray
+    hermite: NDArray
+    V: NDArray
+    As: NDArray
+    Qs: NDArray
+    cs: NDArray
+    A: NDArray
+    c: NDArray
+    W0: NDArray
+    below: NDArray
+    below_tail: float
+    rows: NDArray
+    packed: NDArray
+    cholesky: NDArray
+
+
 @lru_cache(maxsize=32)
-def kernel_layout(system: System, tau_lo: float, tau_hi: float) -> tuple:
+def kernel_layout(system: System, tau_lo: float, tau_hi: float) -> Layout:
     """The arrays `search_pairs` takes for the table of [tau_lo, tau_hi] (its parameters
     taus … cholesky), packed to the structure `sparsity.found` finds."""
     return layout(system, tau_lo, tau_hi, found=True)
 
 
-def layout(system: System, tau_lo: float, tau_hi: float, found: bool = True) -> tuple:
+def layout(system: System, tau_lo: float, tau_hi: float, found: bool = True) -> Layout:
     """`kernel_layout`, built afresh; found=False packs to the dense structure instead
     (`sparsity.Structure.dense`: every product computed, the test that skipping changes no
     bit)."""
@@ -36,7 +62,7 @@ def layout(system: System, tau_lo: float, tau_hi: float, found: bool = True) -> 
     W0 = table.W[0]
     below, tail = _below_the_grid(system, W0, float(table.taus[0]))
     structure = (sparsity.found(S, table.M, table.G_series, st.Q, table.Phi_series, st.V,
-                                st.A, system.A, below, W0) if found
+                                st.A, system.A, below, W0, table.W_staircase) if found
                  else sparsity.Structure.dense(n))
     i, j = structure.entries(sparsity.GRID)
     S_packed = S[j, i]  # (nonzeros, K), row by row as _grid_costs visits them
@@ -50,9 +76,26 @@ def layout(system: System, tau_lo: float, tau_hi: float, found: bool = True) -> 
     def floats(*arrays: NDArray) -> list[NDArray]:
         return [np.ascontiguousarray(a, dtype=float) for a in arrays]
 
-    return (*floats(table.taus, S_packed, G_packed, phi_packed, k_packed, st.V, st.A,
-                    st.Q, st.c, system.A, system.c, W0, below), float(tail), structure.rows,
-            structure.packed, structure.cholesky)
+    return Layout(*floats(table.taus, S_packed, G_packed, phi_packed, k_packed,
+                          table.W_staircase, hermite_inverses(table.taus), st.V, st.A, st.Q,
+                          st.c, system.A, system.c, W0, below), float(tail), structure.rows,
+                  structure.packed, structure.cholesky)
+
+
+def hermite_inverses(taus: NDArray) -> NDArray:
+    """For each interior grid point a, the inverse of the 4×4 system that fixes the Hermite
+    start's coefficients of s³ … s⁶ (hermite_jit; s = δ / (τ_{a+1} − τ_a)) from the values
+    and slopes at both neighbours; zeros at the two ends, which have no bracket on both
+    sides."""
+    K = taus.size
+    out = np.zeros((K, 4, 4))
+    p = np.arange(3, 7, dtype=float)
+    for a in range(1, K - 1):
+        h = taus[a + 1] - taus[a]
+        sl = (taus[a - 1] - taus[a]) / h
+        H = np.array([sl ** p, np.ones(4), p * sl ** (p - 1), p])
+        out[a] = np.linalg.inv(H)
+    return out
 
 
 def _below_the_grid(system: System, W0: NDArray, h: float) -> tuple[NDArray, float]:
@@ -81,7 +124,8 @@ def reach_scale(system: System, tau_lo: float, tau_hi: float) -> float:
     """β with Σ_{p≥1} h^{p+1}/(p+1)! ‖W₀A^p z‖ + tail·‖z‖ ≤ β‖z‖ (global_search_jit's
     `_below_may_be_cheaper`) on the table of [tau_lo, tau_hi]: Σ_{p≥1} of those terms' ‖·‖₂ and the
     tail, enlarged by 1e-9 so that it bounds the rounded sum too."""
-    below, tail = kernel_layout(system, tau_lo, tau_hi)[12:14]
+    lay = kernel_layout(system, tau_lo, tau_hi)
+    below, tail = lay.below, lay.below_tail
     if np.isnan(below).any():
         return math.inf
     return (float(np.linalg.norm(below[1:], 2, axis=(1, 2)).sum()) + tail) * (1.0 + 1e-9)

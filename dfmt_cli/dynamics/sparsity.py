@@ -37,6 +37,8 @@ A_S = 8  # Ã (staircase coordinates)
 A = 9  # A (original coordinates: the bound below the grid)
 BELOW = 10  # the bound's terms W₀A^p (any p)
 W0 = 11  # W₀
+WS = 12  # W̃_g's row i (staircase whitening, any grid point): k ≤ i with W̃[g, i, k] ≠ 0
+WS_T = 13  # W̃_g's column i: k ≥ i with W̃[g, k, i] ≠ 0 (d = W̃ᵀu)
 
 
 @dataclass(frozen=True)
@@ -44,7 +46,7 @@ class Structure:
     """The nonzeros the compiled search visits, as three int64 arrays (a kernel takes few
     arguments: numba copies and reference-counts each array passed to a helper).
 
-    rows (12, n, 2n+2): for pattern p (GRID … W0 above) and row i, rows[p, i, 0] columns, in
+    rows (14, n, 2n+2): for pattern p (GRID … WS_T above) and row i, rows[p, i, 0] columns, in
     increasing order, at rows[p, i, 1:]. packed (2, m): G̃'s lower-triangle nonzeros, rows
     and columns (G_packed's last axis). cholesky (E, n+3): L's nonzeros in the order the
     factorisation computes them, each as i, j, the count of k < j with L[i, k] and L[j, k]
@@ -68,7 +70,7 @@ class Structure:
         structure gives the same bits."""
         full = np.ones((n, n), dtype=bool)
         return _structure(np.ones((n, 2 * n + 1), dtype=bool), full, full, full, full,
-                          full, full, full, full, full)
+                          full, full, full, full, full, np.tril(full))
 
 
 def _lists(mask: NDArray, width: int) -> NDArray:
@@ -98,25 +100,28 @@ def cholesky_pattern(G: NDArray) -> NDArray:
 
 
 def found(S: NDArray, M: NDArray, G_series: NDArray, q: NDArray, Phi_series: NDArray,
-          v: NDArray, a_s: NDArray, a: NDArray, below: NDArray, w0: NDArray) -> Structure:
+          v: NDArray, a_s: NDArray, a: NDArray, below: NDArray, w0: NDArray,
+          ws: NDArray) -> Structure:
     """The structure of a table's arrays (the layouts of search_layout.layout; S is
-    (2n+1, n, K), its grid axis last; q, v, a_s: Q̃, V and Ã; a, w0: A and W₀)."""
+    (2n+1, n, K), its grid axis last; q, v, a_s: Q̃, V and Ã; a, w0: A and W₀; ws: the
+    staircase whitening W̃_g, lower triangular)."""
     g = nonzero(G_series, 2)
     return _structure(np.any(S != 0.0, axis=2).T, nonzero(M, 2), g | g.T,
                       nonzero(q, 2), nonzero(Phi_series, 2), nonzero(v, 2).T,
-                      nonzero(a_s, 2), nonzero(a, 2), nonzero(below, 2), nonzero(w0, 2))
+                      nonzero(a_s, 2), nonzero(a, 2), nonzero(below, 2), nonzero(w0, 2),
+                      np.tril(nonzero(ws, 2)))
 
 
 def _structure(grid: NDArray, images: NDArray, g: NDArray, q: NDArray, phi: NDArray,
                v_columns: NDArray, a_s: NDArray, a: NDArray, below: NDArray,
-               w0: NDArray) -> Structure:
+               w0: NDArray, ws: NDArray) -> Structure:
     # grid: (n, 2n+1), row i listing the j of S[j, i, :]
     n = g.shape[0]
     L = cholesky_pattern(g)
     strictly_lower = np.tril(L, -1)
     masks = {GRID: grid, IMAGES: images, SYM: g, LOWER: strictly_lower,
              UPPER: strictly_lower.T, Q: q, PHI: phi, V: v_columns, A_S: a_s, A: a,
-             BELOW: below, W0: w0}
+             BELOW: below, W0: w0, WS: ws, WS_T: ws.T}
     rows = np.stack([_lists(masks[p], 2 * n + 2) for p in sorted(masks)])
     cholesky = []
     for j in range(n):  # the dense factorisation's order: column j's diagonal, then below it

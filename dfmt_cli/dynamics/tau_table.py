@@ -29,6 +29,7 @@ class TauTable:
     system: System
     taus: NDArray  # (K,) increasing
     W: NDArray  # (K, n, n); NaN where G(τ_k) is numerically singular
+    W_staircase: NDArray  # (K, n, n): W_k V, lower triangular (G̃(τ_k)⁻¹ = W̃ᵀW̃)
     M: NDArray  # (K, n, n)
     b: NDArray  # (K, n)
     G_series: NDArray  # (T+1, K, n, n): G̃(τ_k + δ) = Σ_p δ^p G_series[p, k]
@@ -91,7 +92,7 @@ def build_tau_table(system: System, taus: ArrayLike, max_terms: int = 40) -> Tau
     k_scale = np.broadcast_to(np.maximum(k_mag, 1e-300), prop.k.shape)
     T = max(_series_terms(G_s, reach, G_scale), _series_terms(F_s, reach, F_scale),
             _series_terms(k_s, reach, k_scale))
-    return TauTable(system=system, taus=taus, W=W, M=M, b=b,
+    return TauTable(system=system, taus=taus, W=W, W_staircase=W_s, M=M, b=b,
                     G_series=G_s[:T + 1].copy(), Phi_series=F_s[:T + 1].copy(),
                     k_series=k_s[:T + 1].copy())
 

@@ -116,8 +116,8 @@ def test_the_reach_below_the_grid_is_the_numpy_forms_and_bounds_the_free_motion(
     computed here from the augmented matrix exponential."""
     s = SYSTEMS[name]
     lay = layout(s, 0.04, 4.0)
-    A, c, W0, below, tail, rows = lay[9], lay[10], lay[11], lay[12], lay[13], lay[14]
-    h = float(lay[0][0])
+    A, c, W0, below, tail, rows = lay.A, lay.c, lay.W0, lay.below, lay.below_tail, lay.rows
+    h = float(lay.taus[0])
     x0 = np.random.default_rng(5).uniform(-1, 1, (40, s.n))
     z = np.empty(s.n)
     compiled = np.array([_reach_below(x, A, c, below, tail, rows, z) for x in x0])

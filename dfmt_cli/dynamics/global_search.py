@@ -42,6 +42,7 @@ _PAIR_BLOCK = 32_768  # working-set size of one grid-evaluation chunk
 _GOLDEN = 0.3819660112501051
 _MAX_ITER = 100
 _STEP_TOL = 1e-5
+_DECREASE_TOL = 1e-8  # of c: what Newton's last step may still predict
 
 
 def grid_costs(table: TauTable, x0: NDArray, x1: NDArray) -> NDArray:
@@ -170,6 +171,7 @@ def _refine(table: TauTable, a: int, x0s: NDArray, x1s: NDArray,
         t = np.where(newton, t, golden)
         step = np.abs(t - b)
         scale = tau_a + np.abs(b)
+        small = 0.5 * d1 * d1 <= _DECREASE_TOL * cb * d2  # the decrease Newton predicts
         ct, t1, t2 = anchor.evaluate(idx, t)
         better = ct < cb
         left = t < b
@@ -181,8 +183,10 @@ def _refine(table: TauTable, a: int, x0s: NDArray, x1s: NDArray,
         d1 = np.where(better, t1, d1)
         d2 = np.where(better, t2, d2)
         # Newton converges quadratically: after a step of relative size s the error in τ is
-        # O(s²), so s ≤ 1e-5 leaves c within ~1e-20 (relative) of its minimum.
-        done = (newton & (step <= _STEP_TOL * scale)) | (hi - lo <= 1e-13 * scale)
+        # O(s²), so s ≤ 1e-5 leaves c within ~1e-20 (relative) of its minimum, where the
+        # decrease the step predicts is small against c too (a basin far sharper than the
+        # step, c falling from 10¹⁵ to 10⁻⁹ within 10⁻¹¹ s, is not converged after it).
+        done = (newton & (step <= _STEP_TOL * scale) & small) | (hi - lo <= 1e-13 * scale)
         if done.any():
             out_tau[idx[done]] = tau_a + b[done]
             out_cost[idx[done]] = cb[done]

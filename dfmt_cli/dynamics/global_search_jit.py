@@ -159,7 +159,7 @@ def _below_may_be_cheaper(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: 
 @kernel
 def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray,
             As: NDArray, Qs: NDArray, cs: NDArray, phi_packed: NDArray, k_packed: NDArray,
-            Ws: NDArray, hermite: NDArray, rows: NDArray, packed: NDArray,
+            Ws: NDArray, dG: NDArray, hermite: NDArray, rows: NDArray, packed: NDArray,
             cholesky: NDArray, series: NDArray, y_source: NDArray, source: int,
             mats: NDArray, flat: NDArray, vec: NDArray, terms: NDArray, slopes: NDArray,
             out: NDArray) -> None:
@@ -214,13 +214,13 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
                 for p in range(T1):
                     series[a, p, m + i] = terms[p] + k_packed[a, i, p]
             y_source[a] = source
-        d1, d2 = centre_derivatives(Ws, U, a, series, packed, Qs, rows, vec, slopes)
+        d1, d2 = centre_derivatives(Ws, dG, U, a, series, Qs, rows, vec, slopes)
         start = math.nan
         if 0 < a < K - 1 and c_lo < math.inf and c_hi < math.inf:
             start = hermite_start(taus, a, c_lo, ca, c_hi, d1, d2, U, Ws, hermite, Qs, rows,
                                   vec, slopes)
-        refine(taus, a, c_lo, ca, c_hi, start, d1, d2, series, Qs, rows, packed, cholesky,
-               mats, flat, vec, out)
+        refine(taus, a, c_lo, ca, c_hi, start, d1, series, Qs, rows, packed, cholesky, mats,
+               flat, vec, out)
         t_g, c_g = out[3], out[4]
         if c_g < best_cost or (c_g == best_cost and t_g < best_tau):
             best_tau, best_cost = t_g, c_g
@@ -244,22 +244,22 @@ def _scratch(G_packed: NDArray, n: int) -> tuple[NDArray, NDArray, NDArray, NDAr
 @kernel
 def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArray,
                  S: NDArray, G_packed: NDArray, phi_packed: NDArray, k_packed: NDArray,
-                 Ws: NDArray, hermite: NDArray, V: NDArray, As: NDArray, Qs: NDArray,
-                 cs: NDArray, A: NDArray, c: NDArray, W0: NDArray, below: NDArray,
-                 below_tail: float, rows: NDArray, packed: NDArray,
+                 Ws: NDArray, dG: NDArray, hermite: NDArray, V: NDArray, As: NDArray,
+                 Qs: NDArray, cs: NDArray, A: NDArray, c: NDArray, W0: NDArray,
+                 below: NDArray, below_tail: float, rows: NDArray, packed: NDArray,
                  cholesky: NDArray, reach_scale: float, floor: float, out_tau: NDArray,
                  out_cost: NDArray, out_lower: NDArray) -> None:
     """One table level of the global search for the pairs X0[i0[k]] → X1[i1[k]].
 
     S: the grid rows [W_kᵀ; −M_kᵀ; −b_k] (tau_table.TauTable), c(τ_k) = τ_k + ‖Σ_j z_j
     S[j, :, k]‖² with z = (x₁, x₀, 1), only the nonzero S[j, i, :], packed (`_grid_costs`).
-    G_packed (G̃'s series), phi_packed and k_packed (Φ's and k's: `_basins`), Ws and hermite
-    (the Hermite start: hermite_jit) and staircase V,
-    Ã, Q̃, c̃ serve the refinement; A, c, W₀ (NaN when G(τ₀) is singular) and below =
+    G_packed (G̃'s series), phi_packed and k_packed (Φ's and k's: `_basins`), Ws, dG and
+    hermite (the Hermite start: hermite_jit) and staircase V, Ã, Q̃, c̃ serve the
+    refinement; A, c, W₀ (NaN when G(τ₀) is singular) and below =
     h^{p+1}/(p+1)! W₀A^p, below_tail (0 for nilpotent A) the bound below the grid, and
-    reach_scale a bound of its reach's factors (`_below_may_be_cheaper`); rows, packed, cholesky the
-    arrays' structure (sparsity.Structure). out_lower[k]: whether the range below τ₀ may
-    hold a cheaper time, to be searched with the next table down.
+    reach_scale a bound of its reach's factors (`_below_may_be_cheaper`); rows, packed,
+    cholesky the arrays' structure (sparsity.Structure). out_lower[k]: whether the range
+    below τ₀ may hold a cheaper time, to be searched with the next table down.
     """
     n = X0.shape[1]
     K = taus.size
@@ -276,9 +276,9 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
             z[n + j] = x0[j]
         z[2 * n] = 1.0
         _grid_costs(z, taus, S, rows, U, C)
-        _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, hermite, rows,
-                packed, cholesky, series, y_source, i0[k], mats, flat, vec, terms, slopes,
-                out)
+        _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, dG, hermite,
+                rows, packed, cholesky, series, y_source, i0[k], mats, flat, vec, terms,
+                slopes, out)
         out_tau[k] = out[3]
         out_cost[k] = out[4]
         lower = False
@@ -291,13 +291,12 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
 
 @kernel
 def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
-                 target_images: NDArray, M: NDArray, b: NDArray, taus: NDArray,
-                 G_packed: NDArray, phi_packed: NDArray, k_packed: NDArray, Ws: NDArray,
-                 hermite: NDArray, V: NDArray, As: NDArray, Qs: NDArray, cs: NDArray,
-                 A: NDArray, c: NDArray, W0: NDArray,
-                 below: NDArray, below_tail: float, rows: NDArray, packed: NDArray,
-                 cholesky: NDArray, floor: float, out_tau: NDArray, out_cost: NDArray,
-                 out_lower: NDArray) -> None:
+                 target_images: NDArray, M: NDArray, b: NDArray, taus: NDArray, G_packed: NDArray,
+                 phi_packed: NDArray, k_packed: NDArray, Ws: NDArray, dG: NDArray,
+                 hermite: NDArray, V: NDArray, As: NDArray, Qs: NDArray, cs: NDArray, A: NDArray,
+                 c: NDArray, W0: NDArray, below: NDArray, below_tail: float, rows: NDArray,
+                 packed: NDArray, cholesky: NDArray, floor: float, out_tau: NDArray,
+                 out_cost: NDArray, out_lower: NDArray) -> None:
     """The global search for the pairs X0[src[k]] → X1[dst[k]] (grouped by source) of a Near
     search with threshold r = τ_max, as `search_pairs` does it, with each source's share of
     the work done once: its images M_k x₀ + b_k (target_images (targets, K, n) holds W_k x₁,
@@ -337,9 +336,9 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
             C[g] = taus[g] + ww
             if not (C[g] < math.inf):  # NaN rows of a numerically singular G(τ_g)
                 C[g] = math.inf
-        _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, hermite, rows,
-                packed, cholesky, series, y_source, src[k], mats, flat, vec, terms, slopes,
-                out)
+        _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, dG, hermite,
+                rows, packed, cholesky, series, y_source, src[k], mats, flat, vec, terms,
+                slopes, out)
         out_tau[k] = out[3]
         out_cost[k] = out[4]
         lower = False

@@ -26,7 +26,7 @@ import math
 from numpy.typing import NDArray
 
 from ..jit import inlined, kernel
-from .sparsity import WS, WS_T, Q
+from .sparsity import SYM, WS, WS_T, Q
 
 
 @inlined
@@ -56,21 +56,19 @@ def _slope(Ws: NDArray, U: NDArray, g: int, Qs: NDArray, rows: NDArray, vec: NDA
 
 
 @inlined
-def _curvature(Ws: NDArray, g: int, series: NDArray, packed: NDArray, rows: NDArray,
+def _curvature(Ws: NDArray, dG: NDArray, g: int, series: NDArray, rows: NDArray,
                vec: NDArray, scratch: NDArray) -> float:
     """c″(τ_g) = −2 (W̃_g r)·(W̃_g(w + Q̃d)) with r = −x̄′(τ_g) − G̃′(τ_g)d into scratch[2],
-    given d and Q̃d at τ_g in scratch[0], scratch[1] (`_slope`); x̄′(τ_g) and G̃′(τ_g) are
-    the series' first terms (refine_jit's layout), x̄′ valid where the search computed x̄'s."""
+    given d and Q̃d at τ_g in scratch[0], scratch[1] (`_slope`); x̄′(τ_g) is the series'
+    first term (refine_jit's layout), valid where the search computed x̄'s; dG[g] = G̃′(τ_g)."""
     n = scratch.shape[1]
-    m = packed.shape[1]
-    for i in range(n):
-        scratch[2, i] = -series[g, 1, m + i]
-    for q in range(m):
-        i, j = packed[0, q], packed[1, q]
-        dG = series[g, 1, q]
-        scratch[2, i] -= dG * scratch[0, j]
-        if i != j:
-            scratch[2, j] -= dG * scratch[0, i]
+    m = series.shape[2] - n
+    for i in range(n):  # gathered row by row: accumulated in a register, not in memory
+        acc = -series[g, 1, m + i]
+        for t in range(1, rows[SYM, i, 0] + 1):
+            j = rows[SYM, i, t]
+            acc -= dG[g, i, j] * scratch[0, j]
+        scratch[2, i] = acc
     dd = 0.0
     for i in range(n):
         a0 = 0.0
@@ -84,15 +82,16 @@ def _curvature(Ws: NDArray, g: int, series: NDArray, packed: NDArray, rows: NDAr
 
 
 @kernel
-def centre_derivatives(Ws: NDArray, U: NDArray, a: int, series: NDArray, packed: NDArray,
+def centre_derivatives(Ws: NDArray, dG: NDArray, U: NDArray, a: int, series: NDArray,
                        Qs: NDArray, rows: NDArray, vec: NDArray,
                        scratch: NDArray) -> tuple[float, float]:
     """c′(τ_a) and c″(τ_a) from the grid (module docstring): what refine needs at the grid
     point when no trial point beats it, and the Hermite polynomial's centre. U (n, K): the
-    grid's u_g by component; Ws (K, n, n): W̃_g; series: refine_jit's, its x̄ part valid at a;
+    grid's u_g by component; Ws, dG (K, n, n): W̃_g and G̃′(τ_g); series: refine_jit's, its
+    x̄ part valid at a;
     vec[10]: w = Ãx̃₁ + c̃ (refine_jit); scratch (3, n)."""
     d1 = _slope(Ws, U, a, Qs, rows, vec, scratch)
-    return d1, _curvature(Ws, a, series, packed, rows, vec, scratch)
+    return d1, _curvature(Ws, dG, a, series, rows, vec, scratch)
 
 
 @inlined

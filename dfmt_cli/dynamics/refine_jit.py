@@ -19,6 +19,7 @@ _GOLDEN = 0.3819660112501051
 _MAX_ITER = 100
 _STEP_TOL = 1e-5
 _ROUNDING = 2.0 ** -52  # float64's relative spacing
+_DECREASE_TOL = 1e-8  # global_search._DECREASE_TOL
 
 
 @kernel
@@ -151,14 +152,15 @@ def _factor(mats: NDArray, vec: NDArray, cholesky: NDArray) -> bool:
 
 @kernel
 def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, start: float,
-           d1_a: float, d2_a: float, series: NDArray, Qs: NDArray, rows: NDArray,
+           d1_a: float, series: NDArray, Qs: NDArray, rows: NDArray,
            packed: NDArray, cholesky: NDArray, mats: NDArray, flat: NDArray, vec: NDArray,
            out: NDArray) -> None:
     """Minimise c over the grid bracket [τ_{a−1}, τ_{a+1}] (global_search._refine, one pair):
     (τ, c) into out[3], out[4]. The first trial is τ_a + start when that lies inside the
     bracket (hermite_jit.hermite_start), else the parabola's vertex as in the numpy form;
-    d1_a, d2_a are c′ and c″ at τ_a (hermite_jit.centre_derivatives), which the numpy form
-    evaluates. The series and the scratch as `_evaluate` takes them."""
+    d1_a is c′ at τ_a from the grid (hermite_jit.centre_derivatives), which only orders the
+    evaluations at the top of the range. The series and the scratch as `_evaluate` takes
+    them."""
     K = taus.size
     tau_a = taus[a]
     t_lo = taus[max(a - 1, 0)] - tau_a
@@ -174,15 +176,15 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, start: f
             t0 = 0.5 * t_lo
     else:
         t0 = 0.5 * (t_hi if a == 0 else t_lo)
-    if a == K - 1 and d1_a <= 0.0:
-        # at the top of the range with c still falling, τ_max is the constrained minimum
-        # unless the trial point is cheaper: c alone decides that
+    # at the top of the range with c falling (by the grid's c′: only the order of the
+    # evaluations depends on it), c alone at the trial point first: if it is not cheaper, the
+    # grid point's exact c′ decides below, as in the numpy form, without c′ and c″ there
+    top = a == K - 1 and d1_a <= 0.0
+    if top:
         _evaluate(tau_a, t0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out,
                   False)
-        if not (out[0] < c_a):
-            out[3], out[4] = tau_a, c_a
-            return
-    _evaluate(tau_a, t0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out)
+    if not top or out[0] < c_a:
+        _evaluate(tau_a, t0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out)
     c0, p1, p2 = out[0], out[1], out[2]
     better = c0 < c_a
     left = t0 < 0.0
@@ -197,7 +199,12 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, start: f
             lo = t0
         else:
             hi = t0
-        b, cb, d1, d2 = 0.0, c_a, d1_a, d2_a
+        b, cb = 0.0, c_a
+        _evaluate(tau_a, 0.0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out)
+        d1, d2 = out[1], out[2]
+    if a == K - 1 and b == 0.0 and d1 <= 0.0:
+        out[3], out[4] = tau_a, c_a  # at the top of the range with c still falling: τ_max
+        return
     for _ in range(_MAX_ITER):
         if d2 > 0.0 and 0.5 * d1 * d1 <= _ROUNDING * cb * d2:
             break  # the Newton decrease ½c′²/c″ left is below c's rounding: c(b) is the minimum
@@ -208,8 +215,10 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, start: f
         step = abs(t - b)
         scale = tau_a + abs(b)
         # Newton converges quadratically: a step of relative size s leaves an error O(s²), so
-        # after this one the search stops, and only c is needed where it lands
-        last = newton and step <= _STEP_TOL * scale
+        # after this one the search stops, and only c is needed where it lands; unless the
+        # decrease it predicts is not small against c (a basin far sharper than the step)
+        last = (newton and step <= _STEP_TOL * scale
+                and 0.5 * d1 * d1 <= _DECREASE_TOL * cb * d2)
         _evaluate(tau_a, t, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out, not last)
         ct, t1, t2 = out[0], out[1], out[2]
         better = ct < cb

@@ -28,6 +28,7 @@ class Layout(NamedTuple):
     phi_packed: NDArray
     k_packed: NDArray
     Ws: NDArray
+    G_rate: NDArray  # G̃′(τ_g), the Hermite start's c″
     hermite: NDArray
     V: NDArray
     As: NDArray
@@ -77,7 +78,8 @@ def layout(system: System, tau_lo: float, tau_hi: float, found: bool = True) -> 
         return [np.ascontiguousarray(a, dtype=float) for a in arrays]
 
     return Layout(*floats(table.taus, S_packed, G_packed, phi_packed, k_packed,
-                          table.W_staircase, hermite_inverses(table.taus), st.V, st.A, st.Q,
+                          table.W_staircase, table.G_series[1], hermite_inverses(table.taus),
+                          st.V, st.A, st.Q,
                           st.c, system.A, system.c, W0, below), float(tail), structure.rows,
                   structure.packed, structure.cholesky)
 

@@ -78,14 +78,14 @@ def basins(request) -> _Basins:
 def _compiled_derivatives(b: _Basins, k: int) -> tuple[float, float]:
     U, vec, series, scratch = b.kernel_inputs(k)
     lay = b.lay
-    return centre_derivatives(lay.Ws, U, int(b.a[k]), series, lay.packed, lay.Qs, lay.rows,
+    return centre_derivatives(lay.Ws, lay.G_rate, U, int(b.a[k]), series, lay.Qs, lay.rows,
                               vec, scratch)
 
 
 def _compiled_start(b: _Basins, k: int) -> float:
     U, vec, series, scratch = b.kernel_inputs(k)
     lay, a = b.lay, int(b.a[k])
-    d1, d2 = centre_derivatives(lay.Ws, U, a, series, lay.packed, lay.Qs, lay.rows, vec,
+    d1, d2 = centre_derivatives(lay.Ws, lay.G_rate, U, a, series, lay.Qs, lay.rows, vec,
                                 scratch)
     C = b.C[b.pair[k]]
     return hermite_start(lay.taus, a, C[a - 1], C[a], C[a + 1], d1, d2, U, lay.Ws,

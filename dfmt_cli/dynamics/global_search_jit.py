@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..jit import kernel
-from .hermite_jit import centre_derivatives, hermite_start
+from .hermite_jit import centre_derivatives, falling, hermite_start
 from .refine_jit import refine
 from .sparsity import A_S, BELOW, GRID, IMAGES, PHI
 from .sparsity import W0 as W0_ROWS
@@ -214,13 +214,13 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
                 for p in range(T1):
                     series[a, p, m + i] = terms[p] + k_packed[a, i, p]
             y_source[a] = source
-        d1, d2 = centre_derivatives(Ws, dG, U, a, series, Qs, rows, vec, slopes)
+        d1, d2, size = centre_derivatives(Ws, dG, U, a, series, Qs, rows, vec, slopes)
         start = math.nan
         if 0 < a < K - 1 and c_lo < math.inf and c_hi < math.inf:
             start = hermite_start(taus, a, c_lo, ca, c_hi, d1, d2, U, Ws, hermite, Qs, rows,
                                   vec, slopes)
-        refine(taus, a, c_lo, ca, c_hi, start, d1, series, Qs, rows, packed, cholesky, mats,
-               flat, vec, out)
+        refine(taus, a, c_lo, ca, c_hi, start, falling(d1, size), series, Qs, rows, packed,
+               cholesky, mats, flat, vec, out)
         t_g, c_g = out[3], out[4]
         if c_g < best_cost or (c_g == best_cost and t_g < best_tau):
             best_tau, best_cost = t_g, c_g

@@ -33,7 +33,7 @@ from .sparsity import SYM, WS, WS_T, Q
 def _slope(Ws: NDArray, U: NDArray, g: int, Qs: NDArray, rows: NDArray, vec: NDArray,
            scratch: NDArray) -> float:
     """c′(τ_g) = 1 − 2wᵀd − dᵀQ̃d (w = vec[10]) with d = W̃_gᵀu_g = G̃(τ_g)⁻¹(x̃₁ − x̄(τ_g))
-    into scratch[0] and Q̃d into scratch[1]."""
+    into scratch[0] and Q̃d into scratch[1], and the size of its terms into scratch[2, 0]."""
     n = scratch.shape[1]
     for i in range(n):
         acc = 0.0
@@ -52,6 +52,7 @@ def _slope(Ws: NDArray, U: NDArray, g: int, Qs: NDArray, rows: NDArray, vec: NDA
         wd += vec[10, i] * scratch[0, i]
     for i in range(n):
         dQd += scratch[0, i] * scratch[1, i]
+    scratch[2, 0] = 1.0 + 2.0 * abs(wd) + abs(dQd)  # the terms' size, for `falling`
     return 1.0 - 2.0 * wd - dQd
 
 
@@ -84,14 +85,23 @@ def _curvature(Ws: NDArray, dG: NDArray, g: int, series: NDArray, rows: NDArray,
 @kernel
 def centre_derivatives(Ws: NDArray, dG: NDArray, U: NDArray, a: int, series: NDArray,
                        Qs: NDArray, rows: NDArray, vec: NDArray,
-                       scratch: NDArray) -> tuple[float, float]:
-    """c′(τ_a) and c″(τ_a) from the grid (module docstring): what refine needs at the grid
-    point when no trial point beats it, and the Hermite polynomial's centre. U (n, K): the
-    grid's u_g by component; Ws, dG (K, n, n): W̃_g and G̃′(τ_g); series: refine_jit's, its
-    x̄ part valid at a;
+                       scratch: NDArray) -> tuple[float, float, float]:
+    """c′(τ_a), c″(τ_a) and the size of c′'s terms, from the grid (module docstring): the
+    Hermite polynomial's centre, and whether c falls at the top of the range (`falling`).
+    U (n, K): the grid's u_g by component; Ws, dG (K, n, n): W̃_g and G̃′(τ_g); series:
+    refine_jit's, its x̄ part valid at a;
     vec[10]: w = Ãx̃₁ + c̃ (refine_jit); scratch (3, n)."""
     d1 = _slope(Ws, U, a, Qs, rows, vec, scratch)
-    return d1, _curvature(Ws, dG, a, series, rows, vec, scratch)
+    size = scratch[2, 0]
+    return d1, _curvature(Ws, dG, a, series, rows, vec, scratch), size
+
+
+@kernel
+def falling(d1: float, size: float) -> bool:
+    """Whether c′ < 0 for certain from the grid's d1 = c′(τ_a), its terms of size `size`
+    (`centre_derivatives`): below zero by far more than the rounding of those terms (10⁻⁸ of
+    them), so the sign is the exact evaluation's."""
+    return d1 < -1e-8 * size
 
 
 @inlined

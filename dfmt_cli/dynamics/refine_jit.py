@@ -152,14 +152,14 @@ def _factor(mats: NDArray, vec: NDArray, cholesky: NDArray) -> bool:
 
 @kernel
 def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, start: float,
-           d1_a: float, series: NDArray, Qs: NDArray, rows: NDArray,
+           falling: bool, series: NDArray, Qs: NDArray, rows: NDArray,
            packed: NDArray, cholesky: NDArray, mats: NDArray, flat: NDArray, vec: NDArray,
            out: NDArray) -> None:
     """Minimise c over the grid bracket [τ_{a−1}, τ_{a+1}] (global_search._refine, one pair):
     (τ, c) into out[3], out[4]. The first trial is τ_a + start when that lies inside the
     bracket (hermite_jit.hermite_start), else the parabola's vertex as in the numpy form;
-    d1_a is c′ at τ_a from the grid (hermite_jit.centre_derivatives), which only orders the
-    evaluations at the top of the range. The series and the scratch as `_evaluate` takes
+    falling: whether c′(τ_a) < 0 for certain by the grid's derivatives (hermite_jit.falling),
+    which the numpy form evaluates instead. The series and the scratch as `_evaluate` takes
     them."""
     K = taus.size
     tau_a = taus[a]
@@ -176,15 +176,15 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, start: f
             t0 = 0.5 * t_lo
     else:
         t0 = 0.5 * (t_hi if a == 0 else t_lo)
-    # at the top of the range with c falling (by the grid's c′: only the order of the
-    # evaluations depends on it), c alone at the trial point first: if it is not cheaper, the
-    # grid point's exact c′ decides below, as in the numpy form, without c′ and c″ there
-    top = a == K - 1 and d1_a <= 0.0
-    if top:
+    if a == K - 1 and falling:
+        # at the top of the range with c still falling, τ_max is the constrained minimum
+        # unless the trial point is cheaper: c alone decides that
         _evaluate(tau_a, t0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out,
                   False)
-    if not top or out[0] < c_a:
-        _evaluate(tau_a, t0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out)
+        if not (out[0] < c_a):
+            out[3], out[4] = tau_a, c_a
+            return
+    _evaluate(tau_a, t0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out)
     c0, p1, p2 = out[0], out[1], out[2]
     better = c0 < c_a
     left = t0 < 0.0

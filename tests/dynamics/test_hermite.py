@@ -10,7 +10,7 @@ import pytest
 from dfmt_cli import System, presets
 from dfmt_cli.dynamics.batched import rows_matmul
 from dfmt_cli.dynamics.global_search import _RANGE, _Anchor, _refine, grid_costs
-from dfmt_cli.dynamics.hermite_jit import centre_derivatives, hermite_start
+from dfmt_cli.dynamics.hermite_jit import centre_derivatives, falling, hermite_start
 from dfmt_cli.dynamics.search_layout import kernel_layout
 from dfmt_cli.dynamics.tau_table import cached_tau_table
 
@@ -43,10 +43,11 @@ class _Basins:
         assert self.pair.size > count // 4 and (self.a < K - 1).all()
         self.system = s
 
-    def kernel_inputs(self, k: int) -> tuple:
-        """U, vec, series and scratch for basin k, as global_search_jit lays them out."""
+    def kernel_inputs(self, k: int, a: int | None = None) -> tuple:
+        """U, vec, series and scratch for basin k's pair at its grid point (or a), as
+        global_search_jit lays them out."""
         s, t, lay = self.system, self.table, self.lay
-        p, a = self.pair[k], self.a[k]
+        p, a = self.pair[k], self.a[k] if a is None else a
         x0, x1 = self.x0[p], self.x1[p]
         U = np.ascontiguousarray((t.W @ x1 - t.M @ x0 - t.b).T)  # (n, K)
         st = s.staircase
@@ -79,14 +80,14 @@ def _compiled_derivatives(b: _Basins, k: int) -> tuple[float, float]:
     U, vec, series, scratch = b.kernel_inputs(k)
     lay = b.lay
     return centre_derivatives(lay.Ws, lay.G_rate, U, int(b.a[k]), series, lay.Qs, lay.rows,
-                              vec, scratch)
+                              vec, scratch)[:2]
 
 
 def _compiled_start(b: _Basins, k: int) -> float:
     U, vec, series, scratch = b.kernel_inputs(k)
     lay, a = b.lay, int(b.a[k])
-    d1, d2 = centre_derivatives(lay.Ws, lay.G_rate, U, a, series, lay.Qs, lay.rows, vec,
-                                scratch)
+    d1, d2, _ = centre_derivatives(lay.Ws, lay.G_rate, U, a, series, lay.Qs, lay.rows, vec,
+                                   scratch)
     C = b.C[b.pair[k]]
     return hermite_start(lay.taus, a, C[a - 1], C[a], C[a + 1], d1, d2, U, lay.Ws,
                          lay.hermite, lay.Qs, lay.rows, vec, scratch)
@@ -101,6 +102,25 @@ def test_the_grid_derivatives_are_the_evaluations_derivatives(basins):
         scale = abs(e2) * (basins.table.taus[basins.a[k]])  # c′ is near 0 in a basin
         assert d1 == pytest.approx(e1, abs=1e-9 * scale + 1e-12)
         assert d2 == pytest.approx(e2, rel=1e-8)
+
+
+def test_c_falls_at_the_top_of_the_range_only_where_the_exact_slope_says_so(basins):
+    """`falling` lets a basin at τ_max end on c alone: it holds only where the evaluated c′ is
+    negative, and for nearly every pair whose c′ is clearly so."""
+    K = basins.table.taus.size
+    decided = clear = 0
+    for k in range(0, basins.pair.size, max(1, basins.pair.size // 60)):
+        U, vec, series, scratch = basins.kernel_inputs(k, K - 1)
+        lay = basins.lay
+        d1, _, size = centre_derivatives(lay.Ws, lay.G_rate, U, K - 1, series, lay.Qs,
+                                         lay.rows, vec, scratch)
+        _, exact, _ = basins.anchor(k, K - 1)
+        if falling(d1, size):
+            assert exact < 0.0
+            decided += 1
+        clear += exact < -1e-6 * size
+    assert decided >= 0.99 * clear
+    assert clear > 0 or basins.system is SYSTEMS["quadrotor"]  # its τ* lie below τ_max
 
 
 def test_the_start_is_the_minimum_of_the_hermite_polynomial_a_numpy_fit_finds(basins):

@@ -27,7 +27,7 @@ from .batched import (
     rows_matmul,
 )
 from .propagation import free_motion_bound
-from .search_layout import kernel_layout, reach_scale
+from .search_layout import kernel_layout, reach_scale, with_probe
 from .system import System
 from .tau_table import TauTable, cached_tau_table
 
@@ -258,11 +258,12 @@ def _compiled_level(system: System, X0: NDArray, X1: NDArray, i0: NDArray, i1: N
 
 
 def near_target_images(system: System, X1: NDArray, r: float) -> NDArray:
-    """W_k x₁ (targets, K, n) on the grid of a Near search with threshold r: what every block
-    of `global_tau_star_under` for these targets shares (compute it once)."""
-    table = cached_tau_table(system, r * _NEAR_RANGE, r)
-    K, n = table.W.shape[:2]
-    flat = np.asarray(X1, dtype=float) @ table.W.reshape(K * n, n).T
+    """W_k x₁ (targets, K+1, n) on the grid of a Near search with threshold r and at its probe
+    (search_layout.with_probe): what every block of `global_tau_star_under` for these targets
+    shares (compute it once)."""
+    W = with_probe(system, r * _NEAR_RANGE, r)[1]  # the grid's, and the probe's last
+    K, n = W.shape[:2]
+    flat = np.asarray(X1, dtype=float) @ W.reshape(K * n, n).T
     return np.ascontiguousarray(flat.reshape(-1, K, n))
 
 
@@ -285,13 +286,12 @@ def global_tau_star_under(system: System, X0: NDArray, X1: NDArray, src: NDArray
         return tau, cost
     lo = r * _NEAR_RANGE
     layout = kernel_layout(system, lo, r)
-    table = cached_tau_table(system, lo, r)
+    _, _, M, b = with_probe(system, lo, r)
     if images is None:
         images = near_target_images(system, X1, r)
-    taus, _, *refinement = layout
-    search_under(X0, X1, src, dst, float(r), images, np.ascontiguousarray(table.M),
-                 np.ascontiguousarray(table.b), taus, *refinement, r * _SMALLEST, tau, cost,
-                 lower)
+    taus, times, _, *refinement = layout
+    search_under(X0, X1, src, dst, float(r), images, M, b, taus, times, *refinement,
+                 r * _SMALLEST, tau, cost, lower)
     sub = np.flatnonzero(lower)
     if sub.size:
         t_sub, c_sub = _compiled_level(system, X0, X1, src[sub], dst[sub], taus[1],

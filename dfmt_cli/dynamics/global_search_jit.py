@@ -4,11 +4,14 @@ The same method as the numpy form in global_search.py, which stays as its test o
 (tests/dynamics/test_kernels.py): c(τ_k) on the table's grid, every grid basin refined by
 safeguarded Newton on exact c, c′, c″ from the Taylor series around its grid point, the lowest
 basin kept (ties to the shorter time), and a rigorous lower bound that says whether the range
-below the grid must be searched too (the caller does that with the next table down). Two
-things differ, and neither moves a result beyond rounding: a basin's Newton iteration starts
-at the minimum of a Hermite polynomial through the grid's own c′ and c″ (hermite_jit: two
-evaluations a basin instead of about four), and it also stops where the Newton decrease left
-is below c's rounding. Grid
+below the grid must be searched too (the caller does that with the next table down). Three
+things differ, and none moves a result beyond rounding: a basin's Newton iteration starts at
+the minimum of a Hermite polynomial through the grid's own c′ and c″ (hermite_jit: two
+evaluations a basin instead of about four); it also stops where the Newton decrease left is
+below c's rounding; and a basin at the top of the range whose c still falls ends without an
+evaluation when the grid's extra column, c at refine's first trial point there
+(search_layout.with_probe), is no cheaper (half of bench-steering's Clohessy–Wiltshire
+basins: their τ* is τ_max). Grid
 costs loop over the grid points innermost, so each pair's grid is evaluated with vector
 instructions; each pair is computed on its own, so its result does not depend on the batch.
 Every product skips the table's structural zeros (sparsity.py: the same bits as dense loops).
@@ -22,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..jit import kernel
-from .hermite_jit import centre_derivatives, falling, hermite_start
+from .hermite_jit import centre_derivatives, falling, hermite_start, top_slope
 from .refine_jit import refine
 from .sparsity import A_S, BELOW, GRID, IMAGES, PHI
 from .sparsity import W0 as W0_ROWS
@@ -31,15 +34,16 @@ from .sparsity import V as V_ROWS
 
 
 @kernel
-def _grid_costs(z: NDArray, taus: NDArray, S: NDArray, rows: NDArray, U: NDArray,
+def _grid_costs(z: NDArray, times: NDArray, S: NDArray, rows: NDArray, U: NDArray,
                 C: NDArray) -> None:
     """C[g] = c(τ_g) = τ_g + Σ_i U[i, g]², U[i, g] = Σ_j z_j S_ij[g] (inf where G(τ_g) is
-    singular; U's rows of zeros are not written), S's nonzero rows S_ij packed in the order
-    visited (row i, then j: search_layout.layout)."""
+    singular; U's rows of zeros are not written) at the grid's times and the probe after them
+    (search_layout.with_probe), S's nonzero rows S_ij packed in the order visited (row i, then
+    j: search_layout.layout)."""
     n = rows.shape[1]
-    K = taus.size
+    K = times.size
     for g in range(K):
-        C[g] = taus[g]
+        C[g] = times[g]
     e = 0
     for i in range(n):
         if rows[GRID, i, 0] == 0:
@@ -201,6 +205,14 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
         c_hi = C[a + 1] if a < K - 1 else math.inf
         if not (c_lo >= ca and c_hi >= ca and ca < math.inf):
             continue
+        if a == K - 1 and K > 1 and not (C[K] < ca):
+            # at the top of the range: where c still falls and the trial point halfway down
+            # (the probe, C[K]) is no cheaper, τ_max is refine's answer, without x̄'s series
+            d1, size = top_slope(Ws, U, a, Qs, rows, vec, slopes)
+            if falling(d1, size):
+                if ca < best_cost or (ca == best_cost and taus[a] < best_tau):
+                    best_tau, best_cost = taus[a], ca
+                continue
         if y_source[a] != source:
             e = 0
             for i in range(n):  # Y_p = Φ_p x̃₀ + k_p: the Taylor coefficients of x̄
@@ -238,21 +250,22 @@ def _scratch(G_packed: NDArray, n: int) -> tuple[NDArray, NDArray, NDArray, NDAr
     series[:, :, :m] = G_packed
     return (series, np.full(K, -1, dtype=np.int64), np.zeros((3, n, n)),
             np.empty((2, m + n)), np.zeros((11, n)), np.empty(T1), np.empty((3, n)),
-            np.empty(5), np.zeros((n, K)))
+            np.empty(5), np.zeros((n, K + 1)))
 
 
 @kernel
-def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArray,
+def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArray, times: NDArray,
                  S: NDArray, G_packed: NDArray, phi_packed: NDArray, k_packed: NDArray,
-                 Ws: NDArray, dG: NDArray, hermite: NDArray, V: NDArray, As: NDArray,
-                 Qs: NDArray, cs: NDArray, A: NDArray, c: NDArray, W0: NDArray,
-                 below: NDArray, below_tail: float, rows: NDArray, packed: NDArray,
-                 cholesky: NDArray, reach_scale: float, floor: float, out_tau: NDArray,
-                 out_cost: NDArray, out_lower: NDArray) -> None:
+                 Ws: NDArray, dG: NDArray, hermite: NDArray, V: NDArray, As: NDArray, Qs: NDArray,
+                 cs: NDArray, A: NDArray, c: NDArray, W0: NDArray, below: NDArray,
+                 below_tail: float, rows: NDArray, packed: NDArray, cholesky: NDArray,
+                 reach_scale: float, floor: float, out_tau: NDArray, out_cost: NDArray,
+                 out_lower: NDArray) -> None:
     """One table level of the global search for the pairs X0[i0[k]] → X1[i1[k]].
 
     S: the grid rows [W_kᵀ; −M_kᵀ; −b_k] (tau_table.TauTable), c(τ_k) = τ_k + ‖Σ_j z_j
-    S[j, :, k]‖² with z = (x₁, x₀, 1), only the nonzero S[j, i, :], packed (`_grid_costs`).
+    S[j, :, k]‖² with z = (x₁, x₀, 1), only the nonzero S[j, i, :], packed (`_grid_costs`),
+    at the grid's times and, last, the top basin's probe (times: search_layout.with_probe).
     G_packed (G̃'s series), phi_packed and k_packed (Φ's and k's: `_basins`), Ws, dG and
     hermite (the Hermite start: hermite_jit) and staircase V, Ã, Q̃, c̃ serve the
     refinement; A, c, W₀ (NaN when G(τ₀) is singular) and below =
@@ -263,7 +276,7 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
     """
     n = X0.shape[1]
     K = taus.size
-    C = np.empty(K)
+    C = np.empty(K + 1)
     z = np.empty(2 * n + 1)
     diff = np.empty(n)
     series, y_source, mats, flat, vec, terms, slopes, out, U = _scratch(G_packed, n)
@@ -275,7 +288,7 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
             z[j] = x1[j]
             z[n + j] = x0[j]
         z[2 * n] = 1.0
-        _grid_costs(z, taus, S, rows, U, C)
+        _grid_costs(z, times, S, rows, U, C)
         _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, dG, hermite,
                 rows, packed, cholesky, series, y_source, i0[k], mats, flat, vec, terms,
                 slopes, out)
@@ -291,7 +304,8 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
 
 @kernel
 def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
-                 target_images: NDArray, M: NDArray, b: NDArray, taus: NDArray, G_packed: NDArray,
+                 target_images: NDArray, M: NDArray, b: NDArray, taus: NDArray,
+                 times: NDArray, G_packed: NDArray,
                  phi_packed: NDArray, k_packed: NDArray, Ws: NDArray, dG: NDArray,
                  hermite: NDArray, V: NDArray, As: NDArray, Qs: NDArray, cs: NDArray, A: NDArray,
                  c: NDArray, W0: NDArray, below: NDArray, below_tail: float, rows: NDArray,
@@ -305,9 +319,9 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
     """
     n = X0.shape[1]
     K = taus.size
-    C = np.empty(K)
+    C = np.empty(K + 1)
     series, y_source, mats, flat, vec, terms, slopes, out, U = _scratch(G_packed, n)
-    images = np.empty((K, n))  # M_k x₀ + b_k
+    images = np.empty((K + 1, n))  # M_k x₀ + b_k, the probe's last
     z = np.empty(n)
     diff = np.empty(n)
     W0_ok = not np.isnan(W0).any()
@@ -318,7 +332,7 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
         x1 = X1[dst[k]]
         if src[k] != current:  # a new source: its images and its reach below the grid
             current = src[k]
-            for g in range(K):
+            for g in range(K + 1):
                 for i in range(n):
                     acc = b[g, i]
                     for t in range(1, rows[IMAGES, i, 0] + 1):
@@ -327,13 +341,13 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
                     images[g, i] = acc
             if W0_ok:
                 reach = _reach_below(x0, A, c, below, below_tail, rows, z)
-        for g in range(K):
+        for g in range(K + 1):
             ww = 0.0
             for i in range(n):
                 u = target_images[dst[k], g, i] - images[g, i]
                 U[i, g] = u
                 ww += u * u
-            C[g] = taus[g] + ww
+            C[g] = times[g] + ww
             if not (C[g] < math.inf):  # NaN rows of a numerically singular G(τ_g)
                 C[g] = math.inf
         _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, dG, hermite,

@@ -97,6 +97,15 @@ def centre_derivatives(Ws: NDArray, dG: NDArray, U: NDArray, a: int, series: NDA
 
 
 @kernel
+def top_slope(Ws: NDArray, U: NDArray, a: int, Qs: NDArray, rows: NDArray, vec: NDArray,
+              scratch: NDArray) -> tuple[float, float]:
+    """c′(τ_a) and the size of its terms (`centre_derivatives` without c″, which needs x̄'s
+    series at a): whether c still falls at the top of the range (`falling`)."""
+    d1 = _slope(Ws, U, a, Qs, rows, vec, scratch)
+    return d1, scratch[2, 0]
+
+
+@kernel
 def falling(d1: float, size: float) -> bool:
     """Whether c′ < 0 for certain from the grid's d1 = c′(τ_a), its terms of size `size`
     (`centre_derivatives`): below zero by far more than the rounding of those terms (10⁻⁸ of

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from . import sparsity
 from .system import System
-from .tau_table import cached_tau_table
+from .tau_table import cached_tau_table, grid_rows, probe_time
 
 
 class Layout(NamedTuple):
@@ -23,6 +23,7 @@ class Layout(NamedTuple):
     them; the names document them)."""
 
     taus: NDArray
+    times: NDArray  # taus, then the top basin's trial time (`with_probe`)
     S: NDArray
     G_packed: NDArray
     phi_packed: NDArray
@@ -57,16 +58,17 @@ def layout(system: System, tau_lo: float, tau_hi: float, found: bool = True) -> 
     bit)."""
     table = cached_tau_table(system, tau_lo, tau_hi)
     n = table.W.shape[1]
-    S = np.concatenate([table.W.transpose(2, 1, 0), -table.M.transpose(2, 1, 0),
-                        -table.b.T[None]])  # S[j, i, k]: (2n+1, n, K)
+    times, W, M, b = with_probe(system, tau_lo, tau_hi)
+    S = np.concatenate([W.transpose(2, 1, 0), -M.transpose(2, 1, 0),
+                        -b.T[None]])  # S[j, i, k]: (2n+1, n, K+1), the probe last
     st = system.staircase
     W0 = table.W[0]
     below, tail = _below_the_grid(system, W0, float(table.taus[0]))
-    structure = (sparsity.found(S, table.M, table.G_series, st.Q, table.Phi_series, st.V,
+    structure = (sparsity.found(S, M, table.G_series, st.Q, table.Phi_series, st.V,
                                 st.A, system.A, below, W0, table.W_staircase) if found
                  else sparsity.Structure.dense(n))
     i, j = structure.entries(sparsity.GRID)
-    S_packed = S[j, i]  # (nonzeros, K), row by row as _grid_costs visits them
+    S_packed = S[j, i]  # (nonzeros, K+1), row by row as _grid_costs visits them
     rows, cols = structure.packed
     G_packed = table.G_series[:, :, rows, cols].transpose(1, 0, 2)  # (K, T+1, m)
     # Φ's and k's series by grid point with the terms innermost, Φ's nonzeros only, by row
@@ -77,11 +79,24 @@ def layout(system: System, tau_lo: float, tau_hi: float, found: bool = True) -> 
     def floats(*arrays: NDArray) -> list[NDArray]:
         return [np.ascontiguousarray(a, dtype=float) for a in arrays]
 
-    return Layout(*floats(table.taus, S_packed, G_packed, phi_packed, k_packed,
+    return Layout(*floats(table.taus, times, S_packed, G_packed, phi_packed, k_packed,
                           table.W_staircase, table.G_series[1], hermite_inverses(table.taus),
                           st.V, st.A, st.Q,
                           st.c, system.A, system.c, W0, below), float(tail), structure.rows,
                   structure.packed, structure.cholesky)
+
+
+@lru_cache(maxsize=32)
+def with_probe(system: System, tau_lo: float, tau_hi: float) -> tuple:
+    """The table's grid times, W, M and b (tau_table.TauTable) with one more entry, last: at
+    the top basin's first trial time (tau_table.probe_time), so that the grid's product prices
+    that trial point too (c there, exactly, without the series)."""
+    table = cached_tau_table(system, tau_lo, tau_hi)
+    t = probe_time(table.taus)
+    W, M, b = grid_rows(system, [t])[:3]
+    return tuple(np.ascontiguousarray(x) for x in (
+        np.append(table.taus, t), np.concatenate([table.W, W]),
+        np.concatenate([table.M, M]), np.concatenate([table.b, b])))
 
 
 def hermite_inverses(taus: NDArray) -> NDArray:

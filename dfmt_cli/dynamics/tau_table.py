@@ -57,8 +57,9 @@ def _series_terms(series: NDArray, reach: NDArray, scale: NDArray) -> int:
     return max(int(np.argmax(from_here_on)) - 1, 1)
 
 
-def build_tau_table(system: System, taus: ArrayLike, max_terms: int = 40) -> TauTable:
-    """Precompute the grid quantities and their Taylor coefficients (see `TauTable`)."""
+def grid_rows(system: System, taus: ArrayLike) -> tuple:
+    """W_k, M_k, b_k at the times taus (`TauTable`), the staircase whitening W̃_k, and the
+    propagators they come from."""
     taus = np.asarray(taus, dtype=float)
     prop = propagators(system, taus, staircase=True)
     V = system.staircase.V
@@ -66,6 +67,20 @@ def build_tau_table(system: System, taus: ArrayLike, max_terms: int = 40) -> Tau
     W = W_s @ V.T  # x̃ = Vᵀx: fold the change of basis into the whitening
     M = W_s @ prop.Phi @ V.T
     b = np.einsum("kij,kj->ki", W_s, prop.k)
+    return W, M, b, W_s, prop
+
+
+def probe_time(taus: NDArray) -> float:
+    """The first trial time of a basin at the top of the grid (refine_jit.refine): halfway
+    back to the grid point below, in the same floating-point steps."""
+    tau_a = taus[-1]
+    return float(tau_a + 0.5 * (taus[-2] - tau_a)) if taus.size > 1 else float(tau_a)
+
+
+def build_tau_table(system: System, taus: ArrayLike, max_terms: int = 40) -> TauTable:
+    """Precompute the grid quantities and their Taylor coefficients (see `TauTable`)."""
+    taus = np.asarray(taus, dtype=float)
+    W, M, b, W_s, prop = grid_rows(system, taus)
     A, Q, c = coefficients(system, staircase=True)
     K, n = taus.size, system.n
     G_s = np.zeros((max_terms + 1, K, n, n))

@@ -11,7 +11,7 @@ from dfmt_cli import System, presets
 from dfmt_cli.dynamics.batched import rows_matmul
 from dfmt_cli.dynamics.global_search import _RANGE, _Anchor, _refine, grid_costs
 from dfmt_cli.dynamics.hermite_jit import centre_derivatives, falling, hermite_start
-from dfmt_cli.dynamics.search_layout import kernel_layout
+from dfmt_cli.dynamics.search_layout import kernel_layout, with_probe
 from dfmt_cli.dynamics.tau_table import cached_tau_table
 
 from ..helpers import random_controllable, unstable_system
@@ -121,6 +121,25 @@ def test_c_falls_at_the_top_of_the_range_only_where_the_exact_slope_says_so(basi
         clear += exact < -1e-6 * size
     assert decided >= 0.99 * clear
     assert clear > 0 or basins.system is SYSTEMS["quadrotor"]  # its τ* lie below τ_max
+
+
+def test_the_probe_prices_the_top_basins_trial_point_as_the_evaluation_does(basins):
+    """The grid's extra column (search_layout.with_probe) is c at the first trial point of a
+    basin at τ_max: the same number as refine's evaluation from the Taylor series there, so
+    the search can end such a basin without that evaluation."""
+    times, W, M, b = with_probe(basins.system, TAU_MAX * _RANGE, TAU_MAX)
+    K = basins.table.taus.size
+    assert times.size == K + 1 and np.array_equal(times[:K], basins.table.taus)
+    V = basins.system.staircase.V
+    x0, x1 = basins.x0[:50], basins.x1[:50]
+    u = x1 @ W[K].T - x0 @ M[K].T - b[K]
+    probe = times[K] + np.einsum("pi,pi->p", u, u)
+    anchor = _Anchor(basins.table, K - 1, rows_matmul(x0, V), rows_matmul(x1, V))
+    evaluated, _, _ = anchor.evaluate(np.arange(50), np.full(50, times[K] - times[K - 1]))
+    # e^{Aτ} of the unstable system grows like e^{1.5τ}: near τ = 4 both forms' c carry
+    # rounding amplified ~1e5 (test_kernels.GENERAL)
+    rtol = 1e-9 if basins.system is SYSTEMS["unstable"] else 1e-11
+    assert np.allclose(probe, evaluated, rtol=rtol, atol=0.0)
 
 
 def test_the_start_is_the_minimum_of_the_hermite_polynomial_a_numpy_fit_finds(basins):

@@ -13,9 +13,8 @@ from dfmt_cli import System, presets
 from dfmt_cli.dynamics.global_search import _RANGE, _SMALLEST, near_target_images
 from dfmt_cli.dynamics.global_search_jit import _reach_below, search_pairs, search_under
 from dfmt_cli.dynamics.propagation import free_motion_bound
-from dfmt_cli.dynamics.search_layout import layout, reach_scale
+from dfmt_cli.dynamics.search_layout import layout, reach_scale, with_probe
 from dfmt_cli.dynamics.sparsity import Structure, cholesky_pattern
-from dfmt_cli.dynamics.tau_table import cached_tau_table
 
 from ..helpers import random_controllable, unstable_system
 
@@ -75,14 +74,14 @@ def test_the_near_search_skipping_structural_zeros_changes_no_bit(name):
     r = 2.0
     src = np.repeat(np.arange(30), 40)
     dst = np.random.default_rng(3).integers(0, 300, src.size)
-    table = cached_tau_table(s, r * 1e-4, r)
+    _, _, M, b = with_probe(s, r * 1e-4, r)
     images = near_target_images(s, x1, r)
     results = []
     for found in (True, False):
-        taus, _, *refinement = layout(s, r * 1e-4, r, found=found)
+        taus, times, _, *refinement = layout(s, r * 1e-4, r, found=found)
         out = np.empty(src.size), np.empty(src.size), np.zeros(src.size, dtype=np.bool_)
-        search_under(x0, x1, src, dst, r, images, np.ascontiguousarray(table.M),
-                     np.ascontiguousarray(table.b), taus, *refinement, r * _SMALLEST, *out)
+        search_under(x0, x1, src, dst, r, images, M, b, taus, times, *refinement,
+                     r * _SMALLEST, *out)
         results.append(out)
     for a, b in zip(*results, strict=True):
         assert np.array_equal(a, b)

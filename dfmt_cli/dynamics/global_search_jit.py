@@ -37,11 +37,11 @@ from .sparsity import V as V_ROWS
 def _grid_costs(z: NDArray, times: NDArray, S: NDArray, rows: NDArray, U: NDArray,
                 C: NDArray) -> None:
     """C[g] = c(τ_g) = τ_g + Σ_i U[i, g]², U[i, g] = Σ_j z_j S_ij[g] (inf where G(τ_g) is
-    singular; U's rows of zeros are not written) at the grid's times and the probe after them
-    (search_layout.with_probe), S's nonzero rows S_ij packed in the order visited (row i, then
-    j: search_layout.layout)."""
+    singular; U's rows of zeros are not written) at the grid's K times, S's nonzero rows S_ij
+    packed in the order visited (row i, then j: search_layout.layout); then C[K], at the probe
+    (search_layout.with_probe), where the grid's top is a basin (`_top_is_a_basin`)."""
     n = rows.shape[1]
-    K = times.size
+    K = times.size - 1
     for g in range(K):
         C[g] = times[g]
     e = 0
@@ -60,6 +60,22 @@ def _grid_costs(z: NDArray, times: NDArray, S: NDArray, rows: NDArray, U: NDArra
     for g in range(K):
         if not (C[g] < math.inf):  # NaN rows of a numerically singular G(τ_g)
             C[g] = math.inf
+    if _top_is_a_basin(C, K):
+        C[K] = times[K]
+        e = 0
+        for i in range(n):
+            U[i, K] = 0.0
+            for t in range(1, rows[GRID, i, 0] + 1):
+                U[i, K] += z[rows[GRID, i, t]] * S[e, K]
+                e += 1
+            C[K] += U[i, K] * U[i, K]
+
+
+@kernel
+def _top_is_a_basin(C: NDArray, K: int) -> bool:
+    """Whether `_basins` refines the grid's top point (its basin test with c(τ_K) = ∞), the one
+    basin that reads the probe C[K]."""
+    return C[K - 1] < math.inf and (K == 1 or C[K - 2] >= C[K - 1])
 
 
 @kernel
@@ -341,15 +357,22 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
                     images[g, i] = acc
             if W0_ok:
                 reach = _reach_below(x0, A, c, below, below_tail, rows, z)
-        for g in range(K + 1):
+        for g in range(K):
             ww = 0.0
             for i in range(n):
                 u = target_images[dst[k], g, i] - images[g, i]
                 U[i, g] = u
                 ww += u * u
-            C[g] = times[g] + ww
+            C[g] = taus[g] + ww
             if not (C[g] < math.inf):  # NaN rows of a numerically singular G(τ_g)
                 C[g] = math.inf
+        if _top_is_a_basin(C, K):  # the probe (search_layout.with_probe): _basins reads it
+            ww = 0.0
+            for i in range(n):
+                u = target_images[dst[k], K, i] - images[K, i]
+                U[i, K] = u
+                ww += u * u
+            C[K] = times[K] + ww
         _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, dG, hermite,
                 rows, packed, cholesky, series, y_source, src[k], mats, flat, vec, terms,
                 slopes, out)

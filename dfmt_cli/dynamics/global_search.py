@@ -289,7 +289,7 @@ def global_tau_star_under(system: System, X0: NDArray, X1: NDArray, src: NDArray
     _, _, M, b = with_probe(system, lo, r)
     if images is None:
         images = near_target_images(system, X1, r)
-    taus, times, _, *refinement = layout
+    taus, times, _, _, *refinement = layout  # search_under prices its grid from images
     search_under(X0, X1, src, dst, float(r), images, M, b, taus, times, *refinement,
                  r * _SMALLEST, tau, cost, lower)
     sub = np.flatnonzero(lower)

@@ -34,12 +34,13 @@ from .sparsity import V as V_ROWS
 
 
 @kernel
-def _grid_costs(z: NDArray, times: NDArray, S: NDArray, rows: NDArray, U: NDArray,
-                C: NDArray) -> None:
+def _grid_costs(z: NDArray, times: NDArray, S: NDArray, S_probe: NDArray, rows: NDArray,
+                U: NDArray, C: NDArray) -> None:
     """C[g] = c(τ_g) = τ_g + Σ_i U[i, g]², U[i, g] = Σ_j z_j S_ij[g] (inf where G(τ_g) is
     singular; U's rows of zeros are not written) at the grid's K times, S's nonzero rows S_ij
     packed in the order visited (row i, then j: search_layout.layout); then C[K], at the probe
-    (search_layout.with_probe), where the grid's top is a basin (`_top_is_a_basin`)."""
+    (search_layout.with_probe; its column S_probe), where the grid's top is a basin
+    (`_top_is_a_basin`)."""
     n = rows.shape[1]
     K = times.size - 1
     for g in range(K):
@@ -64,11 +65,11 @@ def _grid_costs(z: NDArray, times: NDArray, S: NDArray, rows: NDArray, U: NDArra
         C[K] = times[K]
         e = 0
         for i in range(n):
-            U[i, K] = 0.0
+            acc = 0.0
             for t in range(1, rows[GRID, i, 0] + 1):
-                U[i, K] += z[rows[GRID, i, t]] * S[e, K]
+                acc += z[rows[GRID, i, t]] * S_probe[e]
                 e += 1
-            C[K] += U[i, K] * U[i, K]
+            C[K] += acc * acc
 
 
 @kernel
@@ -266,17 +267,17 @@ def _scratch(G_packed: NDArray, n: int) -> tuple[NDArray, NDArray, NDArray, NDAr
     series[:, :, :m] = G_packed
     return (series, np.full(K, -1, dtype=np.int64), np.zeros((3, n, n)),
             np.empty((2, m + n)), np.zeros((11, n)), np.empty(T1), np.empty((3, n)),
-            np.empty(5), np.zeros((n, K + 1)))
+            np.empty(5), np.zeros((n, K)))
 
 
 @kernel
 def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArray, times: NDArray,
-                 S: NDArray, G_packed: NDArray, phi_packed: NDArray, k_packed: NDArray,
-                 Ws: NDArray, dG: NDArray, hermite: NDArray, V: NDArray, As: NDArray, Qs: NDArray,
-                 cs: NDArray, A: NDArray, c: NDArray, W0: NDArray, below: NDArray,
-                 below_tail: float, rows: NDArray, packed: NDArray, cholesky: NDArray,
-                 reach_scale: float, floor: float, out_tau: NDArray, out_cost: NDArray,
-                 out_lower: NDArray) -> None:
+                 S: NDArray, S_probe: NDArray, G_packed: NDArray, phi_packed: NDArray,
+                 k_packed: NDArray, Ws: NDArray, dG: NDArray, hermite: NDArray, V: NDArray,
+                 As: NDArray, Qs: NDArray, cs: NDArray, A: NDArray, c: NDArray, W0: NDArray,
+                 below: NDArray, below_tail: float, rows: NDArray, packed: NDArray,
+                 cholesky: NDArray, reach_scale: float, floor: float, out_tau: NDArray,
+                 out_cost: NDArray, out_lower: NDArray) -> None:
     """One table level of the global search for the pairs X0[i0[k]] → X1[i1[k]].
 
     S: the grid rows [W_kᵀ; −M_kᵀ; −b_k] (tau_table.TauTable), c(τ_k) = τ_k + ‖Σ_j z_j
@@ -304,7 +305,7 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
             z[j] = x1[j]
             z[n + j] = x0[j]
         z[2 * n] = 1.0
-        _grid_costs(z, times, S, rows, U, C)
+        _grid_costs(z, times, S, S_probe, rows, U, C)
         _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, dG, hermite,
                 rows, packed, cholesky, series, y_source, i0[k], mats, flat, vec, terms,
                 slopes, out)
@@ -370,7 +371,6 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
             ww = 0.0
             for i in range(n):
                 u = target_images[dst[k], K, i] - images[K, i]
-                U[i, K] = u
                 ww += u * u
             C[K] = times[K] + ww
         _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, dG, hermite,

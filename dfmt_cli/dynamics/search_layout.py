@@ -25,6 +25,7 @@ class Layout(NamedTuple):
     taus: NDArray
     times: NDArray  # taus, then the top basin's trial time (`with_probe`)
     S: NDArray
+    S_probe: NDArray  # S's column at the probe (its own array: S's rows stay K long)
     G_packed: NDArray
     phi_packed: NDArray
     k_packed: NDArray
@@ -69,6 +70,7 @@ def layout(system: System, tau_lo: float, tau_hi: float, found: bool = True) -> 
                  else sparsity.Structure.dense(n))
     i, j = structure.entries(sparsity.GRID)
     S_packed = S[j, i]  # (nonzeros, K+1), row by row as _grid_costs visits them
+    S_packed, S_probe = S_packed[:, :-1], S_packed[:, -1]
     rows, cols = structure.packed
     G_packed = table.G_series[:, :, rows, cols].transpose(1, 0, 2)  # (K, T+1, m)
     # Φ's and k's series by grid point with the terms innermost, Φ's nonzeros only, by row
@@ -79,7 +81,7 @@ def layout(system: System, tau_lo: float, tau_hi: float, found: bool = True) -> 
     def floats(*arrays: NDArray) -> list[NDArray]:
         return [np.ascontiguousarray(a, dtype=float) for a in arrays]
 
-    return Layout(*floats(table.taus, times, S_packed, G_packed, phi_packed, k_packed,
+    return Layout(*floats(table.taus, times, S_packed, S_probe, G_packed, phi_packed, k_packed,
                           table.W_staircase, table.G_series[1], hermite_inverses(table.taus),
                           st.V, st.A, st.Q,
                           st.c, system.A, system.c, W0, below), float(tail), structure.rows,

@@ -78,7 +78,7 @@ def test_the_near_search_skipping_structural_zeros_changes_no_bit(name):
     images = near_target_images(s, x1, r)
     results = []
     for found in (True, False):
-        taus, times, _, *refinement = layout(s, r * 1e-4, r, found=found)
+        taus, times, _, _, *refinement = layout(s, r * 1e-4, r, found=found)
         out = np.empty(src.size), np.empty(src.size), np.zeros(src.size, dtype=np.bool_)
         search_under(x0, x1, src, dst, r, images, M, b, taus, times, *refinement,
                      r * _SMALLEST, *out)

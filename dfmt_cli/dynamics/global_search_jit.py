@@ -243,13 +243,13 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
                 for p in range(T1):
                     series[a, p, m + i] = terms[p] + k_packed[a, i, p]
             y_source[a] = source
-        d1, d2, size = centre_derivatives(Ws, dG, U, a, series, Qs, rows, vec, slopes)
+        d1, d2 = centre_derivatives(Ws, dG, U, a, series, Qs, rows, vec, slopes)
         start = math.nan
         if 0 < a < K - 1 and c_lo < math.inf and c_hi < math.inf:
             start = hermite_start(taus, a, c_lo, ca, c_hi, d1, d2, U, Ws, hermite, Qs, rows,
                                   vec, slopes)
-        refine(taus, a, c_lo, ca, c_hi, start, falling(d1, size), series, Qs, rows, packed,
-               cholesky, mats, flat, vec, out)
+        refine(taus, a, c_lo, ca, c_hi, start, series, Qs, rows, packed, cholesky, mats, flat,
+               vec, out)
         t_g, c_g = out[3], out[4]
         if c_g < best_cost or (c_g == best_cost and t_g < best_tau):
             best_tau, best_cost = t_g, c_g
@@ -330,9 +330,9 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
                  out_cost: NDArray, out_lower: NDArray) -> None:
     """The global search for the pairs X0[src[k]] → X1[dst[k]] (grouped by source) of a Near
     search with threshold r = τ_max, as `search_pairs` does it, with each source's share of
-    the work done once: its images M_k x₀ + b_k (target_images (targets, K, n) holds W_k x₁,
-    so c(τ_k) = τ_k + ‖W_k x₁ − M_k x₀ − b_k‖²), its Taylor coefficients of x̄ at each grid
-    point a basin needs (`_basins`) and its part of the bound below the grid.
+    the work done once: its images M_k x₀ + b_k (target_images (targets, K+1, n) holds W_k x₁,
+    the probe's last, so c(τ_k) = τ_k + ‖W_k x₁ − M_k x₀ − b_k‖²), its Taylor coefficients of
+    x̄ at each grid point a basin needs (`_basins`) and its part of the bound below the grid.
     """
     n = X0.shape[1]
     K = taus.size

@@ -85,15 +85,13 @@ def _curvature(Ws: NDArray, dG: NDArray, g: int, series: NDArray, rows: NDArray,
 @kernel
 def centre_derivatives(Ws: NDArray, dG: NDArray, U: NDArray, a: int, series: NDArray,
                        Qs: NDArray, rows: NDArray, vec: NDArray,
-                       scratch: NDArray) -> tuple[float, float, float]:
-    """c′(τ_a), c″(τ_a) and the size of c′'s terms, from the grid (module docstring): the
-    Hermite polynomial's centre, and whether c falls at the top of the range (`falling`).
+                       scratch: NDArray) -> tuple[float, float]:
+    """c′(τ_a) and c″(τ_a) from the grid (module docstring): the Hermite polynomial's centre.
     U (n, K): the grid's u_g by component; Ws, dG (K, n, n): W̃_g and G̃′(τ_g); series:
     refine_jit's, its x̄ part valid at a;
     vec[10]: w = Ãx̃₁ + c̃ (refine_jit); scratch (3, n)."""
     d1 = _slope(Ws, U, a, Qs, rows, vec, scratch)
-    size = scratch[2, 0]
-    return d1, _curvature(Ws, dG, a, series, rows, vec, scratch), size
+    return d1, _curvature(Ws, dG, a, series, rows, vec, scratch)
 
 
 @kernel

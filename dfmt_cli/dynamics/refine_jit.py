@@ -152,15 +152,15 @@ def _factor(mats: NDArray, vec: NDArray, cholesky: NDArray) -> bool:
 
 @kernel
 def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, start: float,
-           falling: bool, series: NDArray, Qs: NDArray, rows: NDArray,
+           series: NDArray, Qs: NDArray, rows: NDArray,
            packed: NDArray, cholesky: NDArray, mats: NDArray, flat: NDArray, vec: NDArray,
            out: NDArray) -> None:
     """Minimise c over the grid bracket [τ_{a−1}, τ_{a+1}] (global_search._refine, one pair):
     (τ, c) into out[3], out[4]. The first trial is τ_a + start when that lies inside the
     bracket (hermite_jit.hermite_start), else the parabola's vertex as in the numpy form;
-    falling: whether c′(τ_a) < 0 for certain by the grid's derivatives (hermite_jit.falling),
-    which the numpy form evaluates instead. The series and the scratch as `_evaluate` takes
-    them."""
+    A basin at the top of the range whose c falls and whose trial point is no cheaper never
+    gets here (global_search_jit._basins settles it on the grid's probe). The series and the
+    scratch as `_evaluate` takes them."""
     K = taus.size
     tau_a = taus[a]
     t_lo = taus[max(a - 1, 0)] - tau_a
@@ -176,14 +176,6 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, start: f
             t0 = 0.5 * t_lo
     else:
         t0 = 0.5 * (t_hi if a == 0 else t_lo)
-    if a == K - 1 and falling:
-        # at the top of the range with c still falling, τ_max is the constrained minimum
-        # unless the trial point is cheaper: c alone decides that
-        _evaluate(tau_a, t0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out,
-                  False)
-        if not (out[0] < c_a):
-            out[3], out[4] = tau_a, c_a
-            return
     _evaluate(tau_a, t0, a, series, Qs, rows, packed, cholesky, mats, flat, vec, out)
     c0, p1, p2 = out[0], out[1], out[2]
     better = c0 < c_a

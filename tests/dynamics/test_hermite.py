@@ -10,7 +10,7 @@ import pytest
 from dfmt_cli import System, presets
 from dfmt_cli.dynamics.batched import rows_matmul
 from dfmt_cli.dynamics.global_search import _RANGE, _Anchor, _refine, grid_costs
-from dfmt_cli.dynamics.hermite_jit import centre_derivatives, falling, hermite_start
+from dfmt_cli.dynamics.hermite_jit import centre_derivatives, falling, hermite_start, top_slope
 from dfmt_cli.dynamics.search_layout import kernel_layout, with_probe
 from dfmt_cli.dynamics.tau_table import cached_tau_table
 
@@ -80,14 +80,14 @@ def _compiled_derivatives(b: _Basins, k: int) -> tuple[float, float]:
     U, vec, series, scratch = b.kernel_inputs(k)
     lay = b.lay
     return centre_derivatives(lay.Ws, lay.G_rate, U, int(b.a[k]), series, lay.Qs, lay.rows,
-                              vec, scratch)[:2]
+                              vec, scratch)
 
 
 def _compiled_start(b: _Basins, k: int) -> float:
     U, vec, series, scratch = b.kernel_inputs(k)
     lay, a = b.lay, int(b.a[k])
-    d1, d2, _ = centre_derivatives(lay.Ws, lay.G_rate, U, a, series, lay.Qs, lay.rows, vec,
-                                   scratch)
+    d1, d2 = centre_derivatives(lay.Ws, lay.G_rate, U, a, series, lay.Qs, lay.rows, vec,
+                                scratch)
     C = b.C[b.pair[k]]
     return hermite_start(lay.taus, a, C[a - 1], C[a], C[a + 1], d1, d2, U, lay.Ws,
                          lay.hermite, lay.Qs, lay.rows, vec, scratch)
@@ -110,10 +110,9 @@ def test_c_falls_at_the_top_of_the_range_only_where_the_exact_slope_says_so(basi
     K = basins.table.taus.size
     decided = clear = 0
     for k in range(0, basins.pair.size, max(1, basins.pair.size // 60)):
-        U, vec, series, scratch = basins.kernel_inputs(k, K - 1)
+        U, vec, _, scratch = basins.kernel_inputs(k, K - 1)
         lay = basins.lay
-        d1, _, size = centre_derivatives(lay.Ws, lay.G_rate, U, K - 1, series, lay.Qs,
-                                         lay.rows, vec, scratch)
+        d1, size = top_slope(lay.Ws, U, K - 1, lay.Qs, lay.rows, vec, scratch)
         _, exact, _ = basins.anchor(k, K - 1)
         if falling(d1, size):
             assert exact < 0.0

@@ -9,10 +9,17 @@ import pytest
 
 from dfmt_cli import System, presets
 from dfmt_cli.dynamics.batched import rows_matmul
-from dfmt_cli.dynamics.global_search import _RANGE, _Anchor, _refine, grid_costs
+from dfmt_cli.dynamics.global_search import (
+    _RANGE,
+    _Anchor,
+    _refine,
+    global_tau_star,
+    global_tau_star_numpy,
+    grid_costs,
+)
 from dfmt_cli.dynamics.hermite_jit import centre_derivatives, falling, hermite_start, top_slope
 from dfmt_cli.dynamics.search_layout import kernel_layout, with_probe
-from dfmt_cli.dynamics.tau_table import cached_tau_table
+from dfmt_cli.dynamics.tau_table import cached_tau_table, probe_time
 
 from ..helpers import random_controllable, unstable_system
 
@@ -139,6 +146,37 @@ def test_the_probe_prices_the_top_basins_trial_point_as_the_evaluation_does(basi
     # rounding amplified ~1e5 (test_kernels.GENERAL)
     rtol = 1e-9 if basins.system is SYSTEMS["unstable"] else 1e-11
     assert np.allclose(probe, evaluated, rtol=rtol, atol=0.0)
+
+
+# A Clohessy–Wiltshire pair (found by a seeded search of 10⁶ pairs) whose grid's top point is a
+# basin where c still falls, while c dips 7·10⁻⁴ lower within the last grid step.
+_DIP_TAU_MAX = 7.191071941909865
+_DIP_X0 = [-1.920796390547089, 0.11449125449412989, 28.437923068115083, 12.08961446835631,
+           -12.062241052500283, 27.243484492295963]
+_DIP_X1 = [6.742037616672356, -6.107675771643638, 2.1918654303713083, 23.031354844751277,
+           -17.603744103492676, 3.1360727962824697]
+
+
+def test_a_top_basin_whose_probe_is_cheaper_is_refined_not_ended_at_tau_max():
+    """c falling at τ_max ends a top basin there only when the probe is no cheaper: a dip
+    within the last grid step is refined like any basin, and its τ* is the numpy search's."""
+    s = SYSTEMS["cw3"]
+    x0, x1 = np.array([_DIP_X0]), np.array([_DIP_X1])
+    table = cached_tau_table(s, _DIP_TAU_MAX * _RANGE, _DIP_TAU_MAX)
+    K = table.taus.size
+    C = grid_costs(table, x0, x1)[0]
+    V = s.staircase.V
+    anchor = _Anchor(table, K - 1, rows_matmul(x0, V), rows_matmul(x1, V))
+    _, slope, _ = anchor.evaluate(np.array([0]), np.zeros(1))
+    trial = probe_time(table.taus) - table.taus[-1]
+    probe, _, _ = anchor.evaluate(np.array([0]), np.array([trial]))
+    assert C[K - 2] >= C[K - 1] and slope[0] < 0.0 and probe[0] < C[K - 1]  # the case itself
+    tau, cost = global_tau_star(s, x0, x1, _DIP_TAU_MAX)
+    tau_np, cost_np = global_tau_star_numpy(s, x0, x1, _DIP_TAU_MAX)
+    assert table.taus[K - 2] < tau[0] < table.taus[K - 1]
+    assert cost[0] < (1 - 5e-4) * C[K - 1]
+    assert cost[0] == pytest.approx(cost_np[0], rel=1e-12)
+    assert tau[0] == pytest.approx(tau_np[0], rel=1e-6)
 
 
 def test_the_start_is_the_minimum_of_the_hermite_polynomial_a_numpy_fit_finds(basins):

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from dfmt_cli import presets
+from dfmt_cli.dynamics.propagation import free_motion_bound
 from dfmt_cli.planning.graph import NeighbourGraph
 from dfmt_cli.planning.neighbours import all_pairs, concat, near_forward
-from dfmt_cli.planning.time_slices import time_slices
+from dfmt_cli.planning.time_slices import _SEARCH_SUB_CENTRES, slice_arrays, slices, time_slices
 
 from ..helpers import random_controllable, unstable_system
 
@@ -137,3 +139,38 @@ def test_the_time_slices_cover_zero_to_r_geometrically_towards_r():
     b = time_slices(2.0, count=5, ratio=1.5)
     assert b.size == 6 and b[0] == 0.0 and b[-1] == 2.0
     assert b[1:] == pytest.approx(2.0 * 1.5 ** -np.arange(4.0, -1.0, -1.0), rel=1e-15)
+
+
+@pytest.mark.parametrize("name", ["quadrotor", "di2", "cw2", "unstable"])
+def test_each_sub_centres_reach_is_the_full_free_motion_bound_and_holds(name):
+    """The candidate search's radius term per sub-centre m (reach, reach_tail) is
+    propagation.free_motion_bound with every term of the series, a nilpotent A's vanishing
+    powers skipped (the quadrotor keeps 4 of 11), and bounds ‖W_b(x̄(m + δ) − x̄(m))‖ for
+    |δ| ≤ h, computed here from the augmented matrix exponential."""
+    system = presets.quadrotor() if name == "quadrotor" else CASES[name][0]
+    n, r = system.n, 2.0
+    first, WPhi, _, _, reach, tail, W = slice_arrays(system, r)
+    if name == "quadrotor":
+        assert reach.shape[1] == 4  # A⁴ = 0
+    sl = slices(system, r)
+    count = int(first[1])  # sub-centres per slice
+    assert first[-1] == count * len(sl) == WPhi.shape[0]
+    assert count == (_SEARCH_SUB_CENTRES if system.double_integrator_dim is None else 2)
+    x = np.random.default_rng(6).uniform(-1, 1, (20, n))
+    z = x @ system.A.T + system.c
+    augmented = np.zeros((n + 1, n + 1))
+    augmented[:n, :n], augmented[:n, n] = system.A, system.c
+    for j in range(0, len(sl), 7):
+        for q in range(count):
+            s = first[j] + q
+            h = sl[j].half_width
+            m = sl[j].a + (2 * q + 1) * h
+            radius = np.linalg.norm(np.einsum("pij,xj->xpi", reach[s], z), axis=2).sum(axis=1)
+            radius += tail[s] * np.linalg.norm(z, axis=1)
+            assert np.allclose(radius, free_motion_bound(system, WPhi[s], z, h), rtol=1e-12,
+                               atol=0.0)
+            at_m = scipy.linalg.expm(augmented * m)
+            for delta in np.linspace(-h, h, 9):
+                flow = scipy.linalg.expm(augmented * (m + delta))
+                moved = x @ (flow - at_m)[:n, :n].T + (flow - at_m)[:n, n]
+                assert np.all(np.linalg.norm(moved @ W[j].T, axis=1) <= radius * (1 + 1e-9))

@@ -81,3 +81,42 @@ def test_several_balls_in_one_traversal_find_their_union_once_each():
     union = np.unique(np.concatenate([brute(pts[0], c, r) for c, r in zip(centres, radii,
                                                                             strict=True)]))
     assert count == union.size and np.array_equal(np.sort(out[:count]), union)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), Q=st.integers(2, 5), D=st.sampled_from([2, 3, 10]),
+       spread=st.floats(0.0, 3.0))
+def test_several_balls_on_a_lattice_find_their_union_in_tree_order(seed, Q, D, spread):
+    """Several balls in one traversal lose nothing, not even a point exactly on a sphere, and
+    their union comes in traversal order (right child first, a leaf's points in tree
+    order)."""
+    rng = np.random.default_rng(seed)
+    pts = rng.integers(-4, 5, (1, 600, D)).astype(float)
+    forest = Forest.build(pts)
+    centres = np.round(rng.standard_normal((Q, D)) * spread)
+    radii = rng.integers(0, 5, Q).astype(float)
+    out = np.empty(600, dtype=np.int64)
+    count = query(forest.tpoints[0], forest.perm[0], forest.mid[0], forest.half[0],
+                  forest.start, forest.end, forest.left, centres, radii ** 2,
+                  np.empty(256, dtype=np.int64), out, 0)
+    inside = np.zeros(600, dtype=bool)
+    for c, r in zip(centres, radii, strict=True):
+        inside[brute(pts[0], c, r)] = True
+    assert count == inside.sum()
+    visited = np.concatenate([np.arange(forest.start[k], forest.end[k])
+                              for k in _leaves_in_traversal_order(forest)])
+    expected = forest.perm[0][visited][inside[forest.perm[0][visited]]]
+    assert np.array_equal(out[:count], expected)
+
+
+def _leaves_in_traversal_order(forest: Forest) -> list[int]:
+    """The leaves in the order query visits them: a stack, the right child pushed last."""
+    order, stack = [], [0]
+    while stack:
+        node = stack.pop()
+        child = forest.left[node]
+        if child < 0:
+            order.append(node)
+        else:
+            stack += [child, child + 1]
+    return order

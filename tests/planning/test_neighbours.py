@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from dfmt_cli import presets
+from dfmt_cli import System, presets
 from dfmt_cli.dynamics.propagation import free_motion_bound
 from dfmt_cli.planning.graph import NeighbourGraph
 from dfmt_cli.planning.neighbours import all_pairs, concat, near_forward
@@ -23,6 +23,11 @@ CASES = {
             (2.0, 2.0), 0.8),
     "unstable": (unstable_system(), [-1] * 3, [1] * 3, (1.5, 8.0), 0.5),
     "random": (random_controllable(3, n=4, m=2), [-1] * 4, [1] * 4, (3.0, 6.0), 0.7),
+    # nilpotent with drift (hover thrust): the radius keeps 4 of its 11 powers
+    "quadrotor": (System(presets.quadrotor().A, presets.quadrotor().B, presets.quadrotor().c,
+                         [[0.01, 0, 0], [0, 100, 0], [0, 0, 100]], name="quadrotor_room"),
+                  [0, 0, 0, -2, -2, -1, -0.4, -0.4, -2, -2],
+                  [5, 5, 3, 2, 2, 1, 0.4, 0.4, 2, 2], (4.0, 4.0), 2.0),
 }
 
 
@@ -147,7 +152,7 @@ def test_each_sub_centres_reach_is_the_full_free_motion_bound_and_holds(name):
     propagation.free_motion_bound with every term of the series, a nilpotent A's vanishing
     powers skipped (the quadrotor keeps 4 of 11), and bounds ‖W_b(x̄(m + δ) − x̄(m))‖ for
     |δ| ≤ h, computed here from the augmented matrix exponential."""
-    system = presets.quadrotor() if name == "quadrotor" else CASES[name][0]
+    system = CASES[name][0]
     n, r = system.n, 2.0
     first, WPhi, _, _, reach, tail, W = slice_arrays(system, r)
     if name == "quadrotor":

@@ -57,14 +57,25 @@ class FixedTauMap:
 
     @classmethod
     def build(cls, system: System, tau: float) -> FixedTauMap:
-        if not tau > 0:
-            raise ValueError(f"the arrival time must be positive, got {tau}")
-        prop = propagators(system, [tau], staircase=True)
-        W_s = whitening(prop.G[0])
-        if np.isnan(W_s).any():
+        fmap = cls.build_many(system, [tau])[0]
+        if fmap is None:
             raise ValueError(f"G({tau:g}) is numerically singular: the arrival time is too short")
+        return fmap
+
+    @classmethod
+    def build_many(cls, system: System, taus: ArrayLike) -> list[FixedTauMap | None]:
+        """`build` at several arrival times from one batched call of the propagators (each map
+        the same bits as built alone); None where G(τ) is numerically singular."""
+        taus = np.atleast_1d(np.asarray(taus, dtype=float))
+        if not np.all(taus > 0):
+            raise ValueError(f"the arrival time must be positive, got {taus[~(taus > 0)][0]}")
+        prop = propagators(system, taus, staircase=True)
+        W_s = whitening(prop.G)
         V = system.staircase.V
-        return cls(tau=float(tau), W=W_s @ V.T, M=W_s @ prop.Phi[0] @ V.T, b=W_s @ prop.k[0])
+        W, M = W_s @ V.T, W_s @ prop.Phi @ V.T
+        return [None if np.isnan(W_s[j]).any() else
+                cls(tau=float(t), W=W[j], M=M[j], b=W_s[j] @ prop.k[j])
+                for j, t in enumerate(taus)]
 
     def target(self, x1: NDArray) -> NDArray:
         return rows_matmul(x1, self.W.T)

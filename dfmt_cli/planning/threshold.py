@@ -139,10 +139,9 @@ def _fixed_tau_bound(system: System, points: NDArray, pick: NDArray, rank: int,
 
     targets = np.arange(points.shape[0]) if targets is None else targets
     taus, sources, images = [], [], []
-    for t in np.geomspace(scale * 1e-3, scale * 30.0, 32):
-        try:
-            fmap = FixedTauMap.build(system, float(t))
-        except ValueError:  # G(τ) singular in floats at this τ
+    times = np.geomspace(scale * 1e-3, scale * 30.0, 32)
+    for t, fmap in zip(times, FixedTauMap.build_many(system, times), strict=True):
+        if fmap is None:  # G(τ) singular in floats at this τ
             continue
         taus.append(t)
         sources.append(fmap.source(points[pick]))

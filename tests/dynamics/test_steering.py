@@ -22,9 +22,15 @@ from dfmt_cli import (
     zero_input_response,
 )
 from dfmt_cli.dynamics.global_search import global_tau_star as general_tau_star
+from dfmt_cli.dynamics.steering import FixedTauMap
 from dfmt_cli.dynamics.trajectory import initial_costates
 
-from ..helpers import precise_van_loan_cost, random_controllable, van_loan_cost
+from ..helpers import (
+    precise_van_loan_cost,
+    random_controllable,
+    unstable_system,
+    van_loan_cost,
+)
 
 TAU_MAX = 4.0
 
@@ -256,3 +262,32 @@ def test_rollout_rows_beyond_an_edges_own_steps_hold_its_final_state(any_system)
         scale = 1.0 + np.abs(states[i]).max()
         assert np.abs(states[i, s] - x1[i]).max() < 1e-8 * scale
         assert np.abs(states[i, s:] - states[i, s]).max() < 1e-12 * scale
+
+
+@pytest.mark.parametrize("system", [presets.quadrotor(), presets.double_integrator(2),
+                                    presets.clohessy_wiltshire(dim=3), unstable_system()],
+                         ids=lambda s: s.name)
+def test_fixed_tau_maps_built_together_are_those_built_alone(system):
+    """One batched call of the propagators (the calibration's 32 times) gives each map the
+    same bits as `build` at that time alone, None where G(τ) is singular in floats, and the
+    cost each map prices is the Van Loan cost at its τ."""
+    taus = np.geomspace(1e-3, 300.0, 32)
+    together = FixedTauMap.build_many(system, taus)
+    x0, x1 = np.random.default_rng(8).uniform(-1, 1, (2, 3, system.n))
+    for tau, fmap in zip(taus, together, strict=True):
+        try:
+            alone = FixedTauMap.build(system, float(tau))
+        except ValueError:
+            assert fmap is None
+            continue
+        assert fmap.tau == alone.tau
+        for a, b in ((fmap.W, alone.W), (fmap.M, alone.M), (fmap.b, alone.b)):
+            assert np.array_equal(a, b)
+        # where float64's Van Loan keeps its digits: G well conditioned, e^{Aτ} not huge
+        if 0.1 < tau < 20.0 and system.spectral_radius * tau < 5.0:
+            ref = [van_loan_cost(system, x0[k], x1[k], tau) for k in range(3)]
+            rtol = 1e-9 * np.exp(system.spectral_radius * tau)
+            assert np.allclose(fmap.cost(x0, x1), ref, rtol=max(rtol, 1e-9))
+    assert (system.spectral_radius > 1.0) == any(f is None for f in together)
+    with pytest.raises(ValueError, match="must be positive"):
+        FixedTauMap.build_many(system, [1.0, 0.0])

@@ -157,7 +157,7 @@ def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, start: f
            out: NDArray) -> None:
     """Minimise c over the grid bracket [τ_{a−1}, τ_{a+1}] (global_search._refine, one pair):
     (τ, c) into out[3], out[4]. The first trial is τ_a + start when that lies inside the
-    bracket (hermite_jit.hermite_start), else the parabola's vertex as in the numpy form;
+    bracket (hermite_jit.hermite_start), else the parabola's vertex as in the numpy form.
     A basin at the top of the range whose c falls and whose trial point is no cheaper never
     gets here (global_search_jit._basins settles it on the grid's probe). The series and the
     scratch as `_evaluate` takes them."""

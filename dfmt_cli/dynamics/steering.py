@@ -15,8 +15,9 @@ from numpy.typing import ArrayLike, NDArray
 from .batched import equilibrated_cholesky, forward_substitute, rowdot, rows_matmul
 from .double_integrator import closed_form_tau_star
 from .global_search import global_tau_star
-from .propagation import propagators, whitening
+from .propagation import propagators
 from .system import System
+from .tau_table import grid_rows
 
 
 def _pairs(system: System, x0: ArrayLike, x1: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -69,12 +70,9 @@ class FixedTauMap:
         taus = np.atleast_1d(np.asarray(taus, dtype=float))
         if not np.all(taus > 0):
             raise ValueError(f"the arrival time must be positive, got {taus[~(taus > 0)][0]}")
-        prop = propagators(system, taus, staircase=True)
-        W_s = whitening(prop.G)
-        V = system.staircase.V
-        W, M = W_s @ V.T, W_s @ prop.Phi @ V.T
-        return [None if np.isnan(W_s[j]).any() else
-                cls(tau=float(t), W=W[j], M=M[j], b=W_s[j] @ prop.k[j])
+        W, M, _, W_s, prop = grid_rows(system, taus)
+        b = np.matmul(W_s, prop.k[..., None])[..., 0]  # each W_s k alone (not grid_rows' sum)
+        return [None if np.isnan(W_s[j]).any() else cls(tau=float(t), W=W[j], M=M[j], b=b[j])
                 for j, t in enumerate(taus)]
 
     def target(self, x1: NDArray) -> NDArray:

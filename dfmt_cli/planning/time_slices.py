@@ -164,7 +164,6 @@ def _arrays_of(system: System, r: float, slices: list[_Slice]) -> tuple[NDArray,
     return first, WPhi, Wk, base, reach, tail, W
 
 
-def _last_nonzero(matrices: NDArray) -> int:
-    """The index of the last matrix with a nonzero entry (0 when all are zero)."""
-    nonzero = np.flatnonzero(np.any(matrices != 0.0, axis=(1, 2)))
-    return int(nonzero[-1]) if nonzero.size else 0
+def _last_nonzero(powers: NDArray) -> int:
+    """The index of the last nonzero matrix of A⁰, A¹, … (A⁰ = I is never zero)."""
+    return int(np.flatnonzero(np.any(powers != 0.0, axis=(1, 2)))[-1])

@@ -142,7 +142,7 @@ def test_the_probe_prices_the_top_basins_trial_point_as_the_evaluation_does(basi
     probe = times[K] + np.einsum("pi,pi->p", u, u)
     anchor = _Anchor(basins.table, K - 1, rows_matmul(x0, V), rows_matmul(x1, V))
     evaluated, _, _ = anchor.evaluate(np.arange(50), np.full(50, times[K] - times[K - 1]))
-    # e^{Aτ} of the unstable system grows like e^{1.5τ}: near τ = 4 both forms' c carry
+    # e^{Aτ} of the unstable system grows like e^{1.4τ}: near τ = 4 both forms' c carry
     # rounding amplified ~1e5 (test_kernels.GENERAL)
     rtol = 1e-9 if basins.system is SYSTEMS["unstable"] else 1e-11
     assert np.allclose(probe, evaluated, rtol=rtol, atol=0.0)

@@ -10,7 +10,13 @@ from dfmt_cli import System, presets
 from dfmt_cli.dynamics.propagation import free_motion_bound
 from dfmt_cli.planning.graph import NeighbourGraph
 from dfmt_cli.planning.neighbours import all_pairs, concat, near_forward
-from dfmt_cli.planning.time_slices import _SEARCH_SUB_CENTRES, slice_arrays, slices, time_slices
+from dfmt_cli.planning.time_slices import (
+    _SEARCH_SUB_CENTRES,
+    _SUB_CENTRES,
+    slice_arrays,
+    slices,
+    time_slices,
+)
 
 from ..helpers import random_controllable, unstable_system
 
@@ -160,7 +166,8 @@ def test_each_sub_centres_reach_is_the_full_free_motion_bound_and_holds(name):
     sl = slices(system, r)
     count = int(first[1])  # sub-centres per slice
     assert first[-1] == count * len(sl) == WPhi.shape[0]
-    assert count == (_SEARCH_SUB_CENTRES if system.double_integrator_dim is None else 2)
+    assert count == (_SEARCH_SUB_CENTRES if system.double_integrator_dim is None
+                     else _SUB_CENTRES)
     x = np.random.default_rng(6).uniform(-1, 1, (20, n))
     z = x @ system.A.T + system.c
     augmented = np.zeros((n + 1, n + 1))

@@ -59,9 +59,9 @@ def measured_degree(system: System, points: NDArray, r: float, connection: str,
     """The mean Near⁺ count at threshold r, from `PROBE_SOURCES` of the samples."""
     N = points.shape[0]
     pick = np.unique(np.linspace(0, N - 1, min(N, PROBE_SOURCES)).round().astype(int))
-    pairs = near_forward(system, points[pick], points, r, connection=connection, tau=tau)
-    own = int((pairs.dst == pick[pairs.src]).sum())
-    return (pairs.src.size - own) / pick.size
+    pairs = near_forward(system, points[pick], points, r, connection=connection, tau=tau,
+                         own=pick)
+    return pairs.src.size / pick.size
 
 
 def run_parts(problem: Problem, N: int, degree: float, r: float | None = None

@@ -93,7 +93,7 @@ class StreamSamples:
         if not old:
             return near_forward_blocks(system, x_new, x_new, r, same_set=True, **kw)
         parts = _shifted(near_forward_blocks(system, x_new, self.states[:new], r,
-                                             sources_at=old, **kw), old, 0)
+                                             own=np.arange(old, new), **kw), old, 0)
         return parts + _shifted(near_forward_blocks(system, x_old, x_new, r, **kw), 0, old)
 
 

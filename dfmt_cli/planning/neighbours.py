@@ -128,28 +128,32 @@ class ExactCosts:
 
 def near_forward(system: System, sources: NDArray, targets: NDArray, r: float, *,
                  connection: str = "optimal", tau: float = 0.5, same_set: bool = False,
-                 progress: Progress = silent) -> PairSet:
+                 own: NDArray | None = None, progress: Progress = silent) -> PairSet:
     """Every (i → j) with c*(sources[i], targets[j]) < r (R⁺ of each source; R⁻ = transpose),
     sorted by source then target.
 
-    With same_set, sources and targets are the same points and i = j is excluded. The pairs
-    come from compiled candidate searches over blocks of sources, each followed by the exact
-    cost of its candidates (blocks run on several threads; the result does not depend on it).
+    With same_set, sources and targets are the same points and i = j is excluded; with own,
+    source i is targets[own[i]] and that pair is excluded. The pairs come from compiled
+    candidate searches over blocks of sources, each followed by the exact cost of its
+    candidates (blocks run on several threads; the result does not depend on it).
     """
     parts = near_forward_blocks(system, sources, targets, r, connection=connection, tau=tau,
-                                same_set=same_set, progress=progress)
+                                same_set=same_set, own=own, progress=progress)
     return by_source(parts, np.asarray(sources).shape[0])[1]
 
 
 def near_forward_blocks(system: System, sources: NDArray, targets: NDArray, r: float, *,
                         connection: str = "optimal", tau: float = 0.5, same_set: bool = False,
-                        sources_at: int | None = None,
+                        own: NDArray | None = None,
                         progress: Progress = silent) -> list[PairSet]:
     """The pairs of `near_forward`, as its blocks found them: each source's pairs in one block,
     sorted by target, the blocks in a spatial order of the sources (`by_source` puts them in
-    order; a graph built from them needs no sorted copy first). With `sources_at`, the sources
-    are targets[sources_at:] (a growing set's new samples against all of it), and each
-    source's pair with itself is left out before its cost is evaluated."""
+    order; a graph built from them needs no sorted copy first). With `own`, source i is
+    targets[own[i]] (a growing set's new samples against all of it, the calibration's sources
+    against all samples), and that pair is left out before its cost is evaluated: its bound
+    below each table (global_search.lower_bound_below) is 0, so its search would descend
+    through every table down to the floor, each one built for it alone (fresh, a third of
+    the quadrotor's calibration)."""
     from .kdtree import Forest
     from .neighbours_jit import ball_candidates, candidates
 
@@ -188,8 +192,8 @@ def near_forward_blocks(system: System, sources: NDArray, targets: NDArray, r: f
 
     def block_pairs(block: tuple[int, int]) -> PairSet:
         src, dst = search(block)
-        if sources_at is not None:
-            others = dst != src + sources_at
+        if own is not None:
+            others = dst != own[src]
             src, dst = src[others], dst[others]
         taus, cost = exact(src, dst)
         keep = cost < r

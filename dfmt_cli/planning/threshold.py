@@ -195,10 +195,10 @@ def calibrated_threshold(system: System, points: NDArray, *, connection: str, ta
             progress(f"calibrating the cost threshold: {message}", done, total)
 
         for attempt in range(2):
-            pairs = near_forward(system, points[pick], points, r_guess, progress=report)
+            pairs = near_forward(system, points[pick], points, r_guess, own=pick,
+                                 progress=report)
             evaluations += pairs.evaluated
-            own = pairs.dst == pick[pairs.src]
-            pooled = np.sort(pairs.cost[~own])
+            pooled = np.sort(pairs.cost)
             if pooled.size > rank or r_guess >= r_max or attempt:
                 break
             # too few pairs: the (rank+1)-th smallest of the fixed-τ costs, each ≥ its pair's

@@ -106,6 +106,35 @@ def test_sources_and_targets_may_differ():
     assert np.array_equal(a.src, b.src) and np.array_equal(a.dst, b.dst)
 
 
+@pytest.mark.parametrize("name", ["cw2", "quadrotor"])
+def test_a_source_that_is_one_of_the_targets_is_never_paired_with_itself(name, monkeypatch):
+    """own[i] names source i among the targets (the calibration's sources among all samples):
+    that pair is left out before its cost is evaluated, and so is its search's descent (its
+    bound below each table is 0), which builds a table for every level down to the floor."""
+    from dfmt_cli.dynamics import global_search
+
+    system, lo, hi, (r, _), _ = CASES[name]
+    X = np.random.default_rng(5).uniform(lo, hi, (300, system.n))
+    pick = np.arange(3, 300, 10)
+    tables = []  # the lowest time of each table the searches take, cached or not
+    layout = global_search.kernel_layout
+    monkeypatch.setattr(global_search, "kernel_layout",
+                        lambda s, tau_lo, tau_hi: tables.append(tau_lo) or layout(s, tau_lo,
+                                                                                  tau_hi))
+    got = near_forward(system, X[pick], X, r, own=pick)
+    assert min(tables) >= r * 1e-4  # the Near search's one table (global_search._NEAR_RANGE)
+    brute = all_pairs(system, X[pick], X, r)
+    others = brute.dst != pick[brute.src]
+    assert np.array_equal(got.src, brute.src[others]) and np.array_equal(got.dst,
+                                                                          brute.dst[others])
+    assert np.array_equal(got.cost, brute.cost[others])
+    assert np.array_equal(got.tau, brute.tau[others])
+    with_self = near_forward(system, X[pick], X, r)
+    assert with_self.evaluated > got.evaluated
+    assert np.array_equal(with_self.cost, brute.cost)  # with drift, few are under r
+    assert min(tables) < r * 1e-4  # what leaving them out saves
+
+
 def test_shifted_and_joined_pair_sets_keep_every_pair_and_count_every_evaluation():
     """How the start and goal join the samples (roadmap.py): their pairs renumbered and
     appended, and the exact evaluations summed (the solve reports them as cost_evaluations)."""

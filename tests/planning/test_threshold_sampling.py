@@ -99,6 +99,23 @@ def test_calibrated_threshold_gives_the_target_mean_neighbour_count(connection):
         th.value / (math.log(800) / 800) ** (1 / problem.system.D_tilde))
 
 
+@pytest.mark.parametrize("name", ["maze_di", "cw_rendezvous"])
+def test_an_explicit_thresholds_measured_degree_is_its_probes_mean_near_count(name):
+    """The memory estimate's mean Near⁺ count at an explicit r (budget.measured_degree): of
+    PROBE_SOURCES evenly spaced samples, each one's pair with itself left out."""
+    from dfmt_cli.planning.budget import PROBE_SOURCES, measured_degree
+
+    problem = load_problem(f"problems/{name}.yaml")
+    pts = sample_free(problem, 600, 3, "uniform").states
+    pick = np.unique(np.linspace(0, 599, PROBE_SOURCES).round().astype(int))
+    r = 2.0
+    brute = all_pairs(problem.system, pts[pick], pts, r)
+    others = brute.dst != pick[brute.src]
+    assert np.count_nonzero(~others) > 0  # some sample's loop to itself is under r
+    assert measured_degree(problem.system, pts, r, "optimal", 0.5) == pytest.approx(
+        np.count_nonzero(others) / pick.size, abs=1e-12)
+
+
 def test_default_k0_is_fmt_star_constant_in_the_cost_ball_dimension_capped_at_8():
     assert fmt_k0(presets.double_integrator(dim=2)) == pytest.approx(2**6 * math.e / 6)
     assert default_k0(presets.double_integrator(dim=2)) == 8.0

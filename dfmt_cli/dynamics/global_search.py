@@ -112,9 +112,9 @@ def _parabola_vertex(t: tuple[float, float, float], c: NDArray) -> NDArray:
     """Vertex of the parabola through (t_j, c[:, j]), j = 0, 1, 2 (NaN where degenerate)."""
     t1, t2, t3 = t
     c1, c2, c3 = c[:, 0], c[:, 1], c[:, 2]
-    num = (t2 - t1) ** 2 * (c2 - c3) - (t2 - t3) ** 2 * (c2 - c1)
-    den = (t2 - t1) * (c2 - c3) - (t2 - t3) * (c2 - c1)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # inf − inf beside a singular G(τ)
+        num = (t2 - t1) ** 2 * (c2 - c3) - (t2 - t3) ** 2 * (c2 - c1)
+        den = (t2 - t1) * (c2 - c3) - (t2 - t3) * (c2 - c1)
         return t2 - 0.5 * num / den
 
 

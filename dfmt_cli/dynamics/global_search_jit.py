@@ -4,17 +4,19 @@ The same method as the numpy form in global_search.py, which stays as its test o
 (tests/dynamics/test_kernels.py): c(τ_k) on the table's grid, every grid basin refined by
 safeguarded Newton on exact c, c′, c″ from the Taylor series around its grid point, the lowest
 basin kept (ties to the shorter time), and a rigorous lower bound that says whether the range
-below the grid must be searched too (the caller does that with the next table down). Three
+below the grid must be searched too (the caller does that with the next table down). Four
 things differ, and none moves a result beyond rounding: a basin's Newton iteration starts at
 the minimum of a Hermite polynomial through the grid's own c′ and c″ (hermite_jit: two
 evaluations a basin instead of about four); it also stops where the Newton decrease left is
-below c's rounding; and a basin at the top of the range whose c still falls ends without an
+below c's rounding; a basin at the top of the range whose c still falls ends without an
 evaluation when the grid's extra column, c at refine's first trial point there
 (search_layout.with_probe), is no cheaper (half of bench-steering's Clohessy–Wiltshire
-basins: their τ* is τ_max). Grid
-costs loop over the grid points innermost, so each pair's grid is evaluated with vector
-instructions; each pair is computed on its own, so its result does not depend on the batch.
-Every product skips the table's structural zeros (sparsity.py: the same bits as dense loops).
+basins: their τ* is τ_max); and the basins whose bracket starts above the lowest cost found
+so far are not refined (`_beyond_the_best`: an unstable system's grid far beyond τ* holds
+many, from c's rounding there). Grid costs loop over the grid points innermost, so each
+pair's grid is evaluated with vector instructions; each pair is computed on its own, so its
+result does not depend on the batch. Every product skips the table's structural zeros
+(sparsity.py: the same bits as dense loops).
 """
 
 from __future__ import annotations
@@ -178,6 +180,15 @@ def _below_may_be_cheaper(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: 
 
 
 @kernel
+def _beyond_the_best(taus: NDArray, a: int, best_cost: float) -> bool:
+    """Whether no basin at grid point a or above can beat or tie best_cost: refine keeps τ in
+    [τ_{a−1}, τ_{a+1}] (τ_a + (τ_{a−1} − τ_a) is τ_{a−1} exactly: grid ratio ≤ 1.1, Sterbenz),
+    and c(τ) = τ + ‖·‖² ≥ τ (eqn optc). The numpy form refines them all (tests/dynamics/
+    test_kernels.py, the two tests of basins far beyond τ* and of a later, cheaper one)."""
+    return a > 0 and taus[a - 1] > best_cost
+
+
+@kernel
 def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray,
             As: NDArray, Qs: NDArray, cs: NDArray, phi_packed: NDArray, k_packed: NDArray,
             Ws: NDArray, dG: NDArray, hermite: NDArray, rows: NDArray, packed: NDArray,
@@ -217,6 +228,8 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
     best_tau = math.nan
     best_cost = math.inf
     for a in range(K):
+        if _beyond_the_best(taus, a, best_cost):
+            break
         ca = C[a]
         c_lo = C[a - 1] if a > 0 else math.inf
         c_hi = C[a + 1] if a < K - 1 else math.inf

@@ -140,6 +140,61 @@ def test_the_compiled_global_search_equals_its_numpy_form(name):
             assert c_jit[k] == pytest.approx(ref, rel=1e-9)
 
 
+@pytest.mark.parametrize("tau_max", [20.0, 60.0])
+def test_far_beyond_tau_star_the_basins_left_unrefined_hold_no_cheaper_time(tau_max):
+    """An unstable system's grid far beyond τ* holds many basins (c's rounding, where e^{Aτ}
+    is huge). The compiled search leaves those past the best cost so far unrefined
+    (global_search_jit._beyond_the_best: c ≥ τ); the numpy form refines every one: the same
+    minima, wherever c itself is accurate (τ* ≤ 4, as in the test above)."""
+    from dfmt_cli.dynamics.global_search import grid_costs
+    from dfmt_cli.dynamics.tau_table import cached_tau_table
+
+    s = unstable_system()  # e^{Aτ} grows like e^{1.5τ}
+    rng = np.random.default_rng(4)
+    x0 = rng.uniform(-0.5, 0.5, (400, s.n))
+    x1 = x0 + rng.normal(0.0, 0.1, x0.shape)
+    t_jit, c_jit = global_tau_star(s, x0, x1, tau_max)
+    t_np, c_np = global_tau_star_numpy(s, x0, x1, tau_max)
+    accurate = t_np <= 4.0
+    assert accurate.sum() >= 150
+    table = cached_tau_table(s, tau_max * 1e-2, tau_max)
+    C = grid_costs(table, x0[accurate], x1[accurate])
+    pad = np.full((C.shape[0], 1), np.inf)
+    basin = ((np.hstack([pad, C[:, :-1]]) >= C) & (np.hstack([C[:, 1:], pad]) >= C)
+             & np.isfinite(C))
+    beyond = basin & (np.r_[table.taus[0], table.taus[:-1]] > C.min(axis=1)[:, None])
+    assert beyond.sum() > C.shape[0]  # the premise: more than one such basin a pair
+    assert np.allclose(c_jit[accurate], c_np[accurate], rtol=1e-9, atol=0.0)
+    assert np.allclose(t_jit[accurate], t_np[accurate], rtol=1e-4)
+
+
+def test_a_later_basin_whose_time_is_under_an_earlier_basins_cost_is_still_refined():
+    """The converse of the test above: Clohessy–Wiltshire pairs that coast (x₁ near x₀'s free
+    motion at 4 … 7.5) have a first basin near half an orbit and a cheaper one near the coast,
+    whose times lie below that first basin's cost, though not far below: those are refined
+    (a rule that skipped basins whose time exceeds 0.8 of the best cost would miss them)."""
+    from dfmt_cli.dynamics.global_search import grid_costs
+    from dfmt_cli.dynamics.propagation import propagators
+    from dfmt_cli.dynamics.tau_table import cached_tau_table
+
+    s = presets.clohessy_wiltshire(dim=3)
+    rng = np.random.default_rng(2)
+    x0 = rng.uniform(-1, 1, (4000, s.n))
+    free = propagators(s, rng.uniform(4.0, 7.5, 4000))
+    x1 = (np.einsum("kij,kj->ki", free.Phi, x0) + free.k
+          + rng.normal(0.0, 0.01, x0.shape))
+    t_jit, c_jit = global_tau_star(s, x0, x1, 8.0)
+    t_np, c_np = global_tau_star_numpy(s, x0, x1, 8.0)
+    table = cached_tau_table(s, 8.0 * 1e-2, 8.0)
+    C = grid_costs(table, x0, x1)
+    interior = (C[:, 1:-1] <= C[:, :-2]) & (C[:, 1:-1] <= C[:, 2:])
+    first = C[np.arange(C.shape[0]), 1 + np.argmax(interior, axis=1)]  # its grid cost
+    near_it = (t_np > 0.8 * first) & (c_np < first * (1 - 1e-6))
+    assert near_it.sum() >= 3  # the premise
+    assert np.allclose(c_jit, c_np, rtol=1e-9, atol=0.0)
+    assert np.allclose(t_jit, t_np, rtol=1e-4)
+
+
 @pytest.mark.parametrize("name", sorted(GENERAL))
 def test_the_near_search_finds_the_same_costs_as_the_pair_by_pair_search(name):
     """search_under shares each source's and each target's work between its pairs: the

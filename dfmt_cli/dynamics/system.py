@@ -239,6 +239,16 @@ class System:
             return 0.0
         return float(np.abs(np.linalg.eigvals(self.A)).max())
 
+    @cached_property
+    def growth_rate(self) -> float:
+        """max(Re λ(A), 0): the free motion's exponential growth rate (0 unless A is unstable;
+        G(τ)'s condition number grows like e^{2·rate·τ}). Real parts within rounding of 0 (an
+        oscillator's, 1e-9 of ρ(A)) count as 0."""
+        if self.is_nilpotent:
+            return 0.0
+        rate = float(np.linalg.eigvals(self.A).real.max())
+        return rate if rate > 1e-9 * self.spectral_radius else 0.0
+
     # ---- controllability structure (Section III-B) --------------------------------------------
     def _column_search(self) -> tuple[list[tuple[int, int]], NDArray]:
         """The left-to-right search of [B AB … A^{n-1}B] for independent columns.

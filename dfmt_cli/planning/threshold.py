@@ -29,8 +29,15 @@ from .neighbours import near_forward
 
 _CALIBRATION_SOURCES = 200
 # e^{Aτ} grows like e^{ρ(A)τ}: over the longest connection (τ < r) this exponent must stay below
-# MAX_GROWTH, or G(τ) and c(τ) lose float64's range and precision (README, "Limits").
+# MAX_GROWTH, or G(τ) and c(τ) lose float64's range (README, "Limits").
 MAX_GROWTH = 100.0
+# An unstable A (growth rate γ = max Re λ > 0) costs precision long before: G(τ)'s condition
+# grows like e^{2γτ}, and c(τ) in float64 loses digits with it. Against 60-digit Van Loan, c's
+# relative error at γτ = 10 is 2e-9 … 2e-7, at 15 5e-5 … 8e-4 (tests/planning/
+# test_threshold_sampling.py), at 17 up to 0.2. Before this limit, the saddle with ω² = 6
+# (velocities to ±3) at its calibrated r (γr = 26 at N = 300, 39 at N = 1000) found no plan,
+# the latter after 146 s and every pair evaluated.
+PRECISION_GROWTH = 10.0
 
 
 @dataclass(frozen=True)
@@ -245,14 +252,28 @@ def choose_threshold(system: System, config: PlannerConfig, points: NDArray,
 
 
 def max_threshold(system: System) -> float:
-    """The largest r (or τ) inside the domain: ρ(A) r ≤ MAX_GROWTH, and r ≤ 1e6."""
+    """The largest r (or τ) inside the domain: ρ(A) r ≤ MAX_GROWTH, γ(A) r ≤
+    PRECISION_GROWTH, and r ≤ 1e6."""
     from ..world.settings import TIME_RANGE
 
-    rho = system.spectral_radius
-    return min(TIME_RANGE[1], MAX_GROWTH / rho) if rho > 0 else TIME_RANGE[1]
+    return min([TIME_RANGE[1], *_growth_limits(system).values()])
+
+
+def _growth_limits(system: System) -> dict[str, float]:
+    """The limits on r the drift sets: float64's range (ρ) and c(τ)'s precision (γ)."""
+    rho, gamma = system.spectral_radius, system.growth_rate
+    limits = {"range": MAX_GROWTH / rho} if rho > 0 else {}
+    if gamma > 0:
+        limits["precision"] = PRECISION_GROWTH / gamma
+    return limits
 
 
 def _growth_note(system: System) -> str:
+    limits = _growth_limits(system)
+    if limits.get("precision", math.inf) <= limits.get("range", math.inf):
+        return (f"A's growth rate (max Re λ = {system.growth_rate:.3g}) limits r to "
+                f"{limits['precision']:.3g}, where G(r)'s condition e^(2 max Re λ r) = "
+                f"e^{2 * PRECISION_GROWTH:g} leaves c(τ) about 7 of float64's 16 digits")
     return (f"ρ(A) = {system.spectral_radius:.3g} limits r to {max_threshold(system):.3g}, "
             f"where e^(ρ(A) r) = e^{MAX_GROWTH:g}")
 

@@ -97,11 +97,21 @@ def test_extreme_magnitudes_are_refused_naming_the_field(tmp_path, change, field
     assert "Warning" not in res.output
 
 
-def test_a_strongly_unstable_drift_is_refused_naming_its_growth(tmp_path):
-    path = edited(tmp_path, lambda d: (d["system"].update(A=UNSTABLE),
-                                       d["planner"].update(radius=50.0)))
+@pytest.mark.parametrize(("change", "words"), [
+    # growth e^{10 τ}: c(τ) keeps about 7 digits up to τ = 1 (threshold.PRECISION_GROWTH)
+    (lambda d: (d["system"].update(A=UNSTABLE), d["planner"].update(radius=50.0)),
+     ("max Re λ = 10", "limits r to 1,", "e^(2 max Re λ r) = e^20")),
+    (lambda d: (d["system"].update(A=UNSTABLE), d["planner"].update(radius=1.5)),
+     ("max Re λ = 10", "limits r to 1,")),
+    # an oscillator does not lose precision, but e^{Aτ}'s range runs out (MAX_GROWTH)
+    (lambda d: (d.update(system={"preset": "clohessy_wiltshire", "dim": 2, "mean_motion": 10}),
+                d["planner"].update(radius=50.0)),
+     ("ρ(A) = 10", "limits r to 10,", "e^(ρ(A) r) = e^100")),
+], ids=["unstable-r50", "unstable-r1.5", "oscillator-r50"])
+def test_a_strongly_growing_drift_is_refused_naming_its_growth(tmp_path, change, words):
+    path = edited(tmp_path, change)
     refused(run("solve", path, "--samples", "300", "--no-plot", "--out", tmp_path / "o"),
-            "planner.cost_threshold", "ρ(A) = 10", "e^(ρ(A) r) = e^100")
+            "planner.cost_threshold", *words)
 
 
 @pytest.mark.parametrize("change", [

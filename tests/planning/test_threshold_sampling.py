@@ -116,6 +116,34 @@ def test_an_explicit_thresholds_measured_degree_is_its_probes_mean_near_count(na
         np.count_nonzero(others) / pick.size, abs=1e-12)
 
 
+@pytest.mark.parametrize("name", ["unstable_saddle", "helper"])
+def test_within_the_precision_limit_c_keeps_its_digits_and_beyond_it_loses_them(name):
+    """threshold.PRECISION_GROWTH: an unstable A's c(τ) in float64, against Van Loan in 60
+    digits, is good to 1e-6 at the longest connection max_threshold allows (γτ = 10), and off
+    by more than 1e-5 at 1.5 times it (G(τ)'s condition e^{2γτ})."""
+    from dfmt_cli.dynamics.steering import FixedTauMap
+    from dfmt_cli.planning.threshold import PRECISION_GROWTH, max_threshold
+
+    from ..helpers import precise_van_loan_cost, unstable_system
+
+    s = (load_problem("problems/unstable_saddle.yaml").system if name != "helper"
+         else unstable_system())
+    assert max_threshold(s) == pytest.approx(PRECISION_GROWTH / s.growth_rate)
+    rng = np.random.default_rng(0)
+    x0, x1 = rng.uniform(-0.5, 0.5, (2, 3, s.n))
+
+    def error(tau):
+        fmap = FixedTauMap.build(s, tau)
+        d = fmap.target(x1) - fmap.source(x0)
+        c = tau + np.einsum("ij,ij->i", d, d)
+        exact = np.array([precise_van_loan_cost(s, a, b, tau)
+                          for a, b in zip(x0, x1, strict=True)])
+        return np.max(np.abs(c - exact) / exact)
+
+    assert error(max_threshold(s)) < 1e-6  # 2e-9 and 2e-7 measured
+    assert error(1.5 * max_threshold(s)) > 1e-5  # 5e-5 and 8e-4
+
+
 def test_default_k0_is_fmt_star_constant_in_the_cost_ball_dimension_capped_at_8():
     assert fmt_k0(presets.double_integrator(dim=2)) == pytest.approx(2**6 * math.e / 6)
     assert default_k0(presets.double_integrator(dim=2)) == 8.0

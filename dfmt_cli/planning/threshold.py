@@ -270,7 +270,9 @@ def _growth_limits(system: System) -> dict[str, float]:
 
 def _growth_note(system: System) -> str:
     limits = _growth_limits(system)
-    if limits.get("precision", math.inf) <= limits.get("range", math.inf):
+    if not limits:  # nilpotent A: no growth
+        return f"ρ(A) = 0 sets no limit on r but the supported {max_threshold(system):.3g}"
+    if limits.get("precision", math.inf) <= limits["range"]:  # γ > 0 implies ρ > 0
         return (f"A's growth rate (max Re λ = {system.growth_rate:.3g}) limits r to "
                 f"{limits['precision']:.3g}, where G(r)'s condition e^(2 max Re λ r) = "
                 f"e^{2 * PRECISION_GROWTH:g} leaves c(τ) about 7 of float64's 16 digits")

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from dfmt_cli import presets
+from dfmt_cli import System, presets
 from dfmt_cli.formats.problem_yaml import load_problem
 from dfmt_cli.planning.neighbours import all_pairs
 from dfmt_cli.planning.sampling import draw_candidates, sample_free
@@ -114,6 +114,22 @@ def test_an_explicit_thresholds_measured_degree_is_its_probes_mean_near_count(na
     assert np.count_nonzero(~others) > 0  # some sample's loop to itself is under r
     assert measured_degree(problem.system, pts, r, "optimal", 0.5) == pytest.approx(
         np.count_nonzero(others) / pick.size, abs=1e-12)
+
+
+@pytest.mark.parametrize(("system", "rate", "words"), [
+    (presets.double_integrator(2), 0.0, "ρ(A) = 0 sets no limit on r but the supported 1e+06"),
+    (presets.clohessy_wiltshire(dim=3, mean_motion=2.0), 0.0,  # an oscillator: range alone
+     "ρ(A) = 2 limits r to 50, where e^(ρ(A) r) = e^100"),
+    (System(np.array([[0, 1], [2.25, 0]]), np.array([[0], [1]])), 1.5,
+     "(max Re λ = 1.5) limits r to 6.67, where G(r)'s condition e^(2 max Re λ r) = e^20"),
+])
+def test_the_drifts_limit_on_r_is_named_for_every_kind_of_system(system, rate, words):
+    """The note every growth refusal carries (threshold._growth_note), and the growth rate
+    behind it: max Re λ, 0 for nilpotent and oscillating A."""
+    from dfmt_cli.planning.threshold import _growth_note
+
+    assert system.growth_rate == pytest.approx(rate, abs=0.0)
+    assert words in _growth_note(system)
 
 
 @pytest.mark.parametrize("name", ["unstable_saddle", "helper"])

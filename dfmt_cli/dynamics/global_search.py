@@ -258,13 +258,13 @@ def _compiled_level(system: System, X0: NDArray, X1: NDArray, i0: NDArray, i1: N
 
 
 def near_target_images(system: System, X1: NDArray, r: float) -> NDArray:
-    """W_k x₁ (targets, K+1, n) on the grid of a Near search with threshold r and at its probe
-    (search_layout.with_probe): what every block of `global_tau_star_under` for these targets
-    shares (compute it once)."""
+    """W_k x₁ by component (targets, n, K+1) on the grid of a Near search with threshold r
+    and at its probe (search_layout.with_probe), the grid innermost as search_under reads it:
+    what every block of `global_tau_star_under` for these targets shares (compute it once)."""
     W = with_probe(system, r * _NEAR_RANGE, r)[1]  # the grid's, and the probe's last
     K, n = W.shape[:2]
     flat = np.asarray(X1, dtype=float) @ W.reshape(K * n, n).T
-    return np.ascontiguousarray(flat.reshape(-1, K, n))
+    return np.ascontiguousarray(flat.reshape(-1, K, n).transpose(0, 2, 1))
 
 
 def global_tau_star_under(system: System, X0: NDArray, X1: NDArray, src: NDArray,
@@ -272,9 +272,9 @@ def global_tau_star_under(system: System, X0: NDArray, X1: NDArray, src: NDArray
                           ) -> tuple[NDArray, NDArray]:
     """τ* ∈ (0, r] and c* for the pairs X0[src[k]] → X1[dst[k]] (grouped by source) of a Near
     search with threshold r: the same search as `global_tau_star` (see
-    global_search_jit.search_under), with the work each source and each target shares done
+    near_search_jit.search_under), with the work each source and each target shares done
     once. images: `near_target_images` of X1 (computed here if not given)."""
-    from .global_search_jit import search_under
+    from .near_search_jit import search_under
 
     X0 = np.ascontiguousarray(X0, dtype=float)
     X1 = np.ascontiguousarray(X1, dtype=float)

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from ..jit import kernel
 from .hermite_jit import centre_derivatives, falling, hermite_start, top_slope
 from .refine_jit import refine
-from .sparsity import A_S, BELOW, GRID, IMAGES, PHI
+from .sparsity import A_S, BELOW, GRID, PHI
 from .sparsity import W0 as W0_ROWS
 from .sparsity import A as A_ROWS
 from .sparsity import V as V_ROWS
@@ -329,71 +329,4 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
             # lower_bound_below: G(τ) ≼ G(τ₀) below the grid
             lower = not W0_ok or _below_may_be_cheaper(x0, x1, A, c, W0, below, below_tail,
                                                        rows, z, diff, reach_scale, out[4])
-        out_lower[k] = lower
-
-
-@kernel
-def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
-                 target_images: NDArray, M: NDArray, b: NDArray, taus: NDArray,
-                 times: NDArray, G_packed: NDArray,
-                 phi_packed: NDArray, k_packed: NDArray, Ws: NDArray, dG: NDArray,
-                 hermite: NDArray, V: NDArray, As: NDArray, Qs: NDArray, cs: NDArray, A: NDArray,
-                 c: NDArray, W0: NDArray, below: NDArray, below_tail: float, rows: NDArray,
-                 packed: NDArray, cholesky: NDArray, floor: float, out_tau: NDArray,
-                 out_cost: NDArray, out_lower: NDArray) -> None:
-    """The global search for the pairs X0[src[k]] → X1[dst[k]] (grouped by source) of a Near
-    search with threshold r = τ_max, as `search_pairs` does it, with each source's share of
-    the work done once: its images M_k x₀ + b_k (target_images (targets, K+1, n) holds W_k x₁,
-    the probe's last, so c(τ_k) = τ_k + ‖W_k x₁ − M_k x₀ − b_k‖²), its Taylor coefficients of
-    x̄ at each grid point a basin needs (`_basins`) and its part of the bound below the grid.
-    """
-    n = X0.shape[1]
-    K = taus.size
-    C = np.empty(K + 1)
-    series, y_source, mats, flat, vec, terms, slopes, out, U = _scratch(G_packed, n)
-    images = np.empty((K + 1, n))  # M_k x₀ + b_k, the probe's last
-    z = np.empty(n)
-    diff = np.empty(n)
-    W0_ok = not np.isnan(W0).any()
-    reach = 0.0
-    current = -1
-    for k in range(src.size):
-        x0 = X0[src[k]]
-        x1 = X1[dst[k]]
-        if src[k] != current:  # a new source: its images and its reach below the grid
-            current = src[k]
-            for g in range(K + 1):
-                for i in range(n):
-                    acc = b[g, i]
-                    for t in range(1, rows[IMAGES, i, 0] + 1):
-                        j = rows[IMAGES, i, t]
-                        acc += M[g, i, j] * x0[j]
-                    images[g, i] = acc
-            if W0_ok:
-                reach = _reach_below(x0, A, c, below, below_tail, rows, z)
-        for g in range(K):
-            ww = 0.0
-            for i in range(n):
-                u = target_images[dst[k], g, i] - images[g, i]
-                U[i, g] = u
-                ww += u * u
-            C[g] = taus[g] + ww
-            if not (C[g] < math.inf):  # NaN rows of a numerically singular G(τ_g)
-                C[g] = math.inf
-        if _top_is_a_basin(C, K):  # the probe (search_layout.with_probe): _basins reads it
-            ww = 0.0
-            for i in range(n):
-                u = target_images[dst[k], K, i] - images[K, i]
-                ww += u * u
-            C[K] = times[K] + ww
-        _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, dG, hermite,
-                rows, packed, cholesky, series, y_source, src[k], mats, flat, vec, terms,
-                slopes, out)
-        out_tau[k] = out[3]
-        out_cost[k] = out[4]
-        lower = False
-        if taus[0] > floor:
-            # lower_bound_below: G(τ) ≼ G(τ₀) below the grid
-            bound = _bound_from_reach(x0, x1, W0, rows, diff, reach) if W0_ok else 0.0
-            lower = bound < out[4]
         out_lower[k] = lower

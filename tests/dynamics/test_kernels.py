@@ -215,6 +215,45 @@ def test_the_near_search_finds_the_same_costs_as_the_pair_by_pair_search(name):
     assert np.array_equal(c_again, c_near[order]) and np.array_equal(t_again, t_near[order])
 
 
+@pytest.mark.parametrize("name", ["cw3", "quadrotor", "unstable"])
+def test_the_near_searchs_grid_costs_are_c_at_the_grid_times_and_at_the_probe(name):
+    """search_under's grid (`_near_grid_costs`, from the targets' images by component) holds
+    τ_g + ‖W_g x₁ − M_g x₀ − b_g‖² at every grid time (in numpy, to rounding) and, where the
+    grid's top is a basin, at the probe time; that is c (Van Loan), where float64 Van Loan
+    is itself accurate (τ ≥ r/10: G(τ) of the shortest times is far too ill-conditioned for
+    it). Pairs across the box, so that for some c still falls at τ_max = r."""
+    from dfmt_cli.dynamics.global_search import _NEAR_RANGE, near_target_images
+    from dfmt_cli.dynamics.global_search_jit import _top_is_a_basin
+    from dfmt_cli.dynamics.near_search_jit import _near_grid_costs
+    from dfmt_cli.dynamics.search_layout import with_probe
+
+    s, _ = GENERAL[name]
+    x0, x1 = pairs(s, 12, seed=8)
+    x0[6:] *= 5.0
+    x1[6:] = -x0[6:]  # far across: c still falls at τ_max
+    r = 1.5
+    times, W, M, b = with_probe(s, r * _NEAR_RANGE, r)
+    target_images = near_target_images(s, x1, r)
+    K = times.size - 1
+    probes = 0
+    for k in range(x0.shape[0]):
+        images = np.ascontiguousarray((M @ x0[k] + b).T)  # (n, K+1): the source's, by component
+        U, C = np.zeros((s.n, K)), np.full(K + 1, np.nan)
+        _near_grid_costs(target_images, k, images, times[:K], times, U, np.empty(K), C)
+        u = W @ x1[k] - M @ x0[k] - b  # (K+1, n)
+        assert np.allclose(U, u[:K].T, rtol=1e-12, atol=1e-12 * np.abs(u).max())
+        grid = times + np.sum(u * u, axis=1)
+        assert np.allclose(C[:K], grid[:K], rtol=1e-12, atol=0.0)
+        top = _top_is_a_basin(C, K)
+        if top:
+            probes += 1
+            assert C[K] == pytest.approx(grid[K], rel=1e-12)
+        for g in [*range(0, K, 7), K - 1] + ([K] if top else []):
+            if times[g] >= r / 10:
+                assert C[g] == pytest.approx(van_loan_cost(s, x0[k], x1[k], times[g]), rel=1e-9)
+    assert probes >= 3
+
+
 COSTATE_SYSTEMS = {
     "di2": (presets.double_integrator(dim=2), 1e-13),
     "di2_drift_R": (DOUBLE_INTEGRATORS["di2_drift_R"], 1e-13),

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from dfmt_cli import System, presets
 from dfmt_cli.dynamics.global_search import _RANGE, _SMALLEST, near_target_images
-from dfmt_cli.dynamics.global_search_jit import _reach_below, search_pairs, search_under
+from dfmt_cli.dynamics.global_search_jit import _reach_below, search_pairs
+from dfmt_cli.dynamics.near_search_jit import search_under
 from dfmt_cli.dynamics.propagation import free_motion_bound
 from dfmt_cli.dynamics.search_layout import layout, reach_scale, with_probe
 from dfmt_cli.dynamics.sparsity import Structure, cholesky_pattern

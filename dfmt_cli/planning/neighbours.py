@@ -155,7 +155,7 @@ def near_forward_blocks(system: System, sources: NDArray, targets: NDArray, r: f
     through every table down to the floor, each one built for it alone (fresh, a third of
     the quadrotor's calibration)."""
     from .kdtree import Forest
-    from .neighbours_jit import ball_candidates, candidates
+    from .neighbours_jit import ball_candidates, by_sub_centre, candidates
 
     sources = np.ascontiguousarray(sources, dtype=float)
     targets = np.ascontiguousarray(targets, dtype=float)
@@ -181,6 +181,7 @@ def near_forward_blocks(system: System, sources: NDArray, targets: NDArray, r: f
         order = _spatial_order(forest.perm[middle] if same_set else None,
                                rows_matmul(sources, W[middle].T))
         A, c = np.ascontiguousarray(system.A), np.ascontiguousarray(system.c)
+        WPhi, Wk, reach = by_sub_centre(WPhi, Wk, reach)
 
         def search(block: tuple[int, int]) -> tuple[NDArray, NDArray]:
             mark = np.zeros(targets.shape[0], dtype=np.int64)

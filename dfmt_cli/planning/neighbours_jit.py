@@ -69,6 +69,58 @@ def sorted_indices(a: NDArray, n: int, tmp: NDArray, hist: NDArray, digit: int,
 
 
 @kernel
+def _balls(x: NDArray, z: NDArray, zz: float, WPhi: NDArray, Wk: NDArray, base: NDArray,
+           reach: NDArray, reach_tail: NDArray, slice_of: NDArray, slack: float,
+           centres: NDArray, r2: NDArray, acc: NDArray, vv: NDArray, radius: NDArray) -> None:
+    """Every sub-centre s's ball for the source x (z = Ax + c): its centre W_b x̄_x(m_s) into
+    centres[s] and its squared radius, inflated against rounding, into r2[s] (`candidates`).
+
+    The arrays hold the sub-centres innermost (`by_sub_centre`: WPhi (n, n, S), Wk (n, S),
+    reach (P, n, n, S)), so every product runs over the S sub-centres at once in vector
+    instructions; each sub-centre's sums are the ones a loop per sub-centre would add, in the
+    same order (the same bits). acc, vv, radius: (S,) scratch."""
+    n = x.size
+    P = reach.shape[0]
+    S = slice_of.size
+    root = math.sqrt(zz)
+    for s in range(S):
+        radius[s] = base[slice_of[s]] + reach_tail[s] * root
+    for p in range(P):  # Σ_p ‖h^{p+1}/(p+1)! W_b e^{Am} A^p z‖ (free_motion_bound)
+        for s in range(S):
+            vv[s] = 0.0
+        for i in range(n):
+            for s in range(S):
+                acc[s] = 0.0
+            for k in range(n):
+                zk = z[k]
+                for s in range(S):
+                    acc[s] += reach[p, i, k, s] * zk
+            for s in range(S):
+                vv[s] += acc[s] * acc[s]
+        for s in range(S):
+            radius[s] += math.sqrt(vv[s])
+    for i in range(n):  # W_b e^{Am} x + W_b k(m)
+        for s in range(S):
+            acc[s] = Wk[i, s]
+        for k in range(n):
+            xk = x[k]
+            for s in range(S):
+                acc[s] += WPhi[i, k, s] * xk
+        for s in range(S):
+            centres[s, i] = acc[s]
+    for s in range(S):
+        bound = radius[s] * (1.0 + slack) + slack  # rounding must not lose a pair
+        r2[s] = bound * bound
+
+
+def by_sub_centre(WPhi: NDArray, Wk: NDArray, reach: NDArray) -> tuple[NDArray, ...]:
+    """time_slices.slice_arrays' centre maps and free-motion terms with the sub-centres
+    innermost, as `candidates` takes them: WPhi (n, n, S), Wk (n, S), reach (P, n, n, S)."""
+    return (np.ascontiguousarray(WPhi.transpose(1, 2, 0)), np.ascontiguousarray(Wk.T),
+            np.ascontiguousarray(reach.transpose(1, 2, 3, 0)))
+
+
+@kernel
 def candidates(sources: NDArray, order: NDArray, first: int, stop: int, A: NDArray, c: NDArray,
                sub_first: NDArray, WPhi: NDArray, Wk: NDArray, base: NDArray, reach: NDArray,
                reach_tail: NDArray, slack: float, tpoints: NDArray, perm: NDArray,
@@ -78,26 +130,31 @@ def candidates(sources: NDArray, order: NDArray, first: int, stop: int, A: NDArr
     each source's targets sorted (order: a spatial order, so consecutive queries meet the same
     tree nodes in the cache).
 
-    Slice j has the sub-centres sub_first[j] … sub_first[j+1]−1, with centre maps WPhi (…, n,
-    n) = W_b e^{Am_q} and Wk (…, n) = W_b k(m_q), the terms reach (…, P, n, n) =
-    h^{p+1}/(p+1)! W_b e^{Am_q} A^p of the free-motion bound and its remainder coefficient
-    reach_tail; base (J,) = √(r − a); the forest holds the targets in each slice's whitened
-    coordinates. mark (targets,) scratch, zeros (or tags of sources outside this block).
+    Slice j has the sub-centres sub_first[j] … sub_first[j+1]−1, with centre maps WPhi =
+    W_b e^{Am_q} and Wk = W_b k(m_q), the terms reach = h^{p+1}/(p+1)! W_b e^{Am_q} A^p of the
+    free-motion bound (all three with the sub-centres innermost: `by_sub_centre`) and its
+    remainder coefficient reach_tail; base (J,) = √(r − a); the forest holds the targets in
+    each slice's whitened coordinates. mark (targets,) scratch, zeros (or tags of sources
+    outside this block).
     """
     J = base.size
-    n = WPhi.shape[1]
-    P = reach.shape[1]
+    n = WPhi.shape[0]
+    S = sub_first[J]
     m = perm.shape[1]
-    Q = 1
+    slice_of = np.empty(S, dtype=np.int64)
     for j in range(J):
-        Q = max(Q, sub_first[j + 1] - sub_first[j])
-    r2 = np.empty(Q)
+        for s in range(sub_first[j], sub_first[j + 1]):
+            slice_of[s] = j
+    r2 = np.empty(S)
+    centres = np.empty((S, n))
+    acc = np.empty(S)
+    vv = np.empty(S)
+    radius = np.empty(S)
     out_src = np.empty(1024, dtype=np.int64)
     out_dst = np.empty(1024, dtype=np.int64)
     count = 0
     found = np.empty(2 * m, dtype=np.int64)  # this source's hits so far, then one query's
     z = np.empty(n)
-    centres_all = np.empty((Q, n))
     stack = np.empty(256, dtype=np.int64)
     digit, passes = _digits(m)
     sorting = np.empty(2 * m, dtype=np.int64)
@@ -107,41 +164,25 @@ def candidates(sources: NDArray, order: NDArray, first: int, stop: int, A: NDArr
         x = sources[i]
         zz = 0.0
         for r_ in range(n):  # x̄'(0) = A x + c
-            acc = 0.0
+            dot = 0.0
             for k in range(n):
-                acc += A[r_, k] * x[k]
-            z[r_] = acc + c[r_]
+                dot += A[r_, k] * x[k]
+            z[r_] = dot + c[r_]
             zz += z[r_] * z[r_]
+        _balls(x, z, zz, WPhi, Wk, base, reach, reach_tail, slice_of, slack, centres, r2, acc,
+               vv, radius)
         tag = i + 1
         nc = 0
-        for j in range(J):
-            Qj = sub_first[j + 1] - sub_first[j]
-            for q in range(Qj):  # the slice's balls, one per sub-centre, in one traversal
-                s = sub_first[j] + q
-                radius = base[j] + reach_tail[s] * math.sqrt(zz)
-                for p in range(P):
-                    vv = 0.0
-                    for r_ in range(n):
-                        acc = 0.0
-                        for k in range(n):
-                            acc += reach[s, p, r_, k] * z[k]
-                        vv += acc * acc
-                    radius += math.sqrt(vv)
-                for r_ in range(n):
-                    acc = Wk[s, r_]
-                    for k in range(n):
-                        acc += WPhi[s, r_, k] * x[k]
-                    centres_all[q, r_] = acc
-                bound = radius * (1.0 + slack) + slack  # rounding must not lose a pair
-                r2[q] = bound * bound
+        for j in range(J):  # the slice's balls, one per sub-centre, in one traversal
+            lo, hi = sub_first[j], sub_first[j + 1]
             hits = query(tpoints[j], perm[j], mid[j], half[j], start, end, left,
-                         centres_all[:Qj], r2[:Qj], stack, found, nc)
+                         centres[lo:hi], r2[lo:hi], stack, found, nc)
             for h in range(nc, hits):  # keep the first hit of each target
-                    t = found[h]
-                    if mark[t] != tag and not (exclude_self and t == i):
-                        mark[t] = tag
-                        found[nc] = t
-                        nc += 1
+                t = found[h]
+                if mark[t] != tag and not (exclude_self and t == i):
+                    mark[t] = tag
+                    found[nc] = t
+                    nc += 1
         ordered = sorted_indices(found, nc, sorting, hist, digit, passes)
         out_src = _grow(out_src, count + nc)
         out_dst = _grow(out_dst, count + nc)

@@ -103,7 +103,7 @@ def _bottom(system: System, r: float, bottom: float, sources: NDArray,
     quadrotor paying for hover thrust every second), a first slice reaching up to r/32 holds
     every pair. Only how much the search prunes depends on this, never the pairs it finds."""
     from .kdtree import Forest
-    from .neighbours_jit import candidates
+    from .neighbours_jit import by_sub_centre, candidates
 
     pick = np.unique(np.linspace(0, sources.shape[0] - 1, min(32, sources.shape[0]))
                      .round().astype(np.int64))
@@ -114,6 +114,7 @@ def _bottom(system: System, r: float, bottom: float, sources: NDArray,
             break
         sl = one[0]
         first, WPhi, Wk, base, reach, tail, W = _arrays_of(system, r, [sl])
+        WPhi, Wk, reach = by_sub_centre(WPhi, Wk, reach)
         forest = Forest.build((targets @ W[0].T)[None])
         src, _ = candidates(sample, np.arange(sample.shape[0]), 0, sample.shape[0],
                             np.ascontiguousarray(system.A),

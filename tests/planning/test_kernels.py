@@ -76,6 +76,34 @@ def test_candidate_indices_sort_as_numpy_sorts_them(m):
         assert np.array_equal(out[:n], np.sort(a))
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_each_sub_centres_ball_is_its_centre_map_and_free_motion_bound(seed):
+    """The balls `candidates` queries, sub-centres innermost (`_balls`), against the formula
+    per sub-centre s in numpy: centre WPhi_s x + Wk_s, radius base(slice) + tail_s‖z‖ +
+    Σ_p ‖reach_{s,p} z‖, inflated by the slack, on arrays with every term of weight (the
+    shipped systems' remainder terms are far below rounding)."""
+    from dfmt_cli.planning.neighbours_jit import _balls, by_sub_centre
+
+    rng = np.random.default_rng(seed)
+    n, P, slice_of = 5, 3, np.array([0, 0, 1, 1, 1, 2, 3], dtype=np.int64)
+    S = slice_of.size
+    WPhi, Wk = rng.normal(size=(S, n, n)), rng.normal(size=(S, n))
+    reach, tail = rng.normal(size=(S, P, n, n)), rng.uniform(0.5, 2.0, S)
+    base = rng.uniform(0.5, 2.0, 4)
+    x = rng.normal(size=n)
+    z = rng.normal(size=n)
+    slack = 1e-9
+    centres, r2 = np.empty((S, n)), np.empty(S)
+    scratch = [np.empty(S) for _ in range(3)]
+    WPhi_s, Wk_s, reach_s = by_sub_centre(WPhi, Wk, reach)
+    _balls(x, z, float(z @ z), WPhi_s, Wk_s, base, reach_s, tail, slice_of, slack, centres, r2,
+           *scratch)
+    radius = (base[slice_of] + tail * np.linalg.norm(z)
+              + np.linalg.norm(np.einsum("spij,j->spi", reach, z), axis=2).sum(axis=1))
+    assert np.allclose(centres, np.einsum("sij,j->si", WPhi, x) + Wk, rtol=1e-13, atol=1e-13)
+    assert np.allclose(np.sqrt(r2), radius * (1 + slack) + slack, rtol=1e-13, atol=0.0)
+
+
 def test_compiled_fixed_tau_candidates_are_the_numpy_ball_pairs():
     system, _ = SYSTEMS["cw2"]
     X = states(system, 400, seed=5)

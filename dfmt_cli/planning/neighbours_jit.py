@@ -244,17 +244,28 @@ def fixed_costs(source_images: NDArray, target_images: NDArray, src: NDArray, ds
 @kernel
 def fixed_tau_upper(source_images: NDArray, target_images: NDArray, taus: NDArray,
                     out: NDArray) -> None:
-    """out[i, t] = min_j τ_j + ‖target_images[j, t] − source_images[j, i]‖²: the least of the
-    fixed-τ costs c(τ_j) (steering.FixedTauMap), each an upper bound of the pair's c*."""
+    """out[i, t] = min_j τ_j + ‖target_images[j, :, t] − source_images[j, i]‖²: the least of
+    the fixed-τ costs c(τ_j) (steering.FixedTauMap), each an upper bound of the pair's c*.
+
+    target_images (J, n, T) holds the targets innermost, so each sum runs over all targets at
+    once in vector instructions, the terms of each added in the order of its components, as a
+    loop per pair would (the same bits; tests/planning/test_kernels.py)."""
     J, S, n = source_images.shape
-    T = target_images.shape[1]
+    T = target_images.shape[2]
+    acc = np.empty(T)  # the kernel's own: it aliases nothing, so the loops vectorise
+    best = np.empty(T)
     for i in range(S):
         for t in range(T):
-            best = math.inf
-            for j in range(J):
-                acc = taus[j]
-                for k in range(n):
-                    u = target_images[j, t, k] - source_images[j, i, k]
-                    acc += u * u
-                best = min(best, acc)
-            out[i, t] = best
+            best[t] = math.inf
+        for j in range(J):
+            for t in range(T):
+                acc[t] = taus[j]
+            for k in range(n):
+                sk = source_images[j, i, k]
+                for t in range(T):
+                    u = target_images[j, k, t] - sk
+                    acc[t] += u * u
+            for t in range(T):
+                best[t] = min(best[t], acc[t])
+        for t in range(T):
+            out[i, t] = best[t]

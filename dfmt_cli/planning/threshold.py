@@ -156,7 +156,8 @@ def _fixed_tau_bound(system: System, points: NDArray, pick: NDArray, rank: int,
     if not taus:
         return math.inf
     upper = np.empty((pick.size, targets.size))
-    source_images, target_images, grid = np.array(sources), np.array(images), np.array(taus)
+    source_images, grid = np.array(sources), np.array(taus)
+    target_images = np.ascontiguousarray(np.array(images).transpose(0, 2, 1))  # (J, n, T)
 
     def rows(sl: slice) -> None:  # each row on its own: blocks of rows on the threads
         fixed_tau_upper(np.ascontiguousarray(source_images[:, sl]), target_images, grid,

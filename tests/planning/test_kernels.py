@@ -113,6 +113,22 @@ def test_compiled_fixed_tau_candidates_are_the_numpy_ball_pairs():
     assert near.evaluated == int(keep.sum())
 
 
+def test_the_fixed_tau_upper_costs_are_the_least_fixed_tau_cost_of_each_pair():
+    """fixed_tau_upper (targets innermost) against numpy: min_j τ_j + ‖W_j y − (M_j x + b_j)‖²
+    over the J fixed-τ maps, for every source × target."""
+    from dfmt_cli.planning.neighbours_jit import fixed_tau_upper
+
+    rng = np.random.default_rng(3)
+    J, S, T, n = 5, 7, 37, 6
+    sources, targets = rng.normal(size=(J, S, n)), rng.normal(size=(J, T, n))
+    taus = rng.uniform(0.1, 2.0, J)
+    out = np.empty((S, T))
+    fixed_tau_upper(sources, np.ascontiguousarray(targets.transpose(0, 2, 1)), taus, out)
+    costs = taus[:, None, None] + np.sum(
+        (targets[:, None, :, :] - sources[:, :, None, :]) ** 2, axis=3)  # (J, S, T)
+    assert np.allclose(out, costs.min(axis=0), rtol=1e-13, atol=0.0)
+
+
 def test_the_fixed_tau_bound_holds_enough_pairs():
     """The calibration's upper bound r: at least rank + 1 pairs have c* below it."""
     system, _ = SYSTEMS["cw2"]

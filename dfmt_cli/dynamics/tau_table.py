@@ -90,10 +90,17 @@ def build_tau_table(system: System, taus: ArrayLike, max_terms: int = 40) -> Tau
     G_s[1] = A @ prop.G + prop.G @ A.T + Q  # Lyapunov equation G' = AG + GAᵀ + BR⁻¹Bᵀ
     F_s[1] = A @ prop.Phi
     k_s[1] = prop.Phi @ c
+    last = max_terms
     for p in range(1, max_terms):
+        if not (G_s[p].any() or F_s[p].any() or k_s[p].any()):
+            # a nilpotent A's: every later term is A times these, exact zeros too, so the
+            # series end here (one row of zeros kept: `_series_terms` finds the same T)
+            last = p
+            break
         G_s[p + 1] = (A @ G_s[p] + G_s[p] @ A.T) / (p + 1)
         F_s[p + 1] = (A @ F_s[p]) / (p + 1)
         k_s[p + 1] = (k_s[p] @ A.T) / (p + 1)
+    G_s, F_s, k_s = G_s[:last + 1], F_s[:last + 1], k_s[:last + 1]
     # symmetric to the bit, as G is: the compiled search sums only the lower triangles
     # (refine_jit._evaluate); a no-op wherever the products above already are
     G_s = 0.5 * (G_s + G_s.swapaxes(-1, -2))

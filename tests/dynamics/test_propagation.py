@@ -159,6 +159,33 @@ def test_tau_table_gramian_series_stay_symmetric_when_the_products_round_unevenl
     assert np.array_equal(G, G.swapaxes(-1, -2))
 
 
+@pytest.mark.parametrize("system", [presets.quadrotor(), presets.double_integrator(dim=3)],
+                         ids=["quadrotor", "di3"])
+def test_a_nilpotent_systems_series_end_where_their_terms_become_exact_zeros(system):
+    """build_tau_table stops the Taylor recursion once G's, Φ's and k's terms are all exact
+    zeros: the table is, bit for bit, the one every one of the 40 terms gives, and here it
+    keeps every nonzero term."""
+    from dfmt_cli.dynamics.propagation import coefficients
+
+    taus = search_grid(system, 1e-3, 2.0)
+    table = build_tau_table(system, taus)
+    prop = propagators(system, taus, staircase=True)
+    A, Q, c = coefficients(system, staircase=True)
+    G, F, k = [prop.G, A @ prop.G + prop.G @ A.T + Q], [prop.Phi, A @ prop.Phi], [prop.k,
+                                                                                   prop.Phi @ c]
+    for p in range(1, 40):
+        G.append((A @ G[p] + G[p] @ A.T) / (p + 1))
+        F.append((A @ F[p]) / (p + 1))
+        k.append((k[p] @ A.T) / (p + 1))
+    G = 0.5 * (np.array(G) + np.array(G).swapaxes(-1, -2))
+    T = table.terms
+    assert np.array_equal(table.G_series, G[:T + 1])
+    assert np.array_equal(table.Phi_series, np.array(F)[:T + 1])
+    assert np.array_equal(table.k_series, np.array(k)[:T + 1])
+    for series in (G, F, k):
+        assert not np.array(series)[T + 1:].any()
+
+
 def test_propagators_reject_negative_times():
     with pytest.raises(ValueError):
         propagators(presets.double_integrator(), [-1.0])

@@ -112,12 +112,45 @@ def initial_costates_compiled(system: System, conns: Connections) -> NDArray:
     from .costates_jit import initial_costates as kernel
 
     Phi_p, k_p, G_p, theta = series_at_zero(system)
-    out = np.empty((len(conns), system.n))
+    n = system.n
+    out = np.empty((len(conns), n))
+    # index loops over the nonzeros beat dense loops only for larger, sparser systems (the
+    # quadrotor: 4.4 against 7.8 µs a connection; 4-state systems are slower with them)
+    pattern = costate_pattern(system)
     kernel(np.ascontiguousarray(conns.x0, dtype=float),
            np.ascontiguousarray(conns.x1, dtype=float),
            np.ascontiguousarray(conns.tau, dtype=float),
            np.ascontiguousarray(system.staircase.V), Phi_p, k_p, G_p, float(system.A_norm),
-           float(theta), out)
+           float(theta), pattern, bool(n >= 8 and pattern[:, :, 0].sum() <= 2 * n * n), out)
+    return out
+
+
+@lru_cache(maxsize=64)
+def costate_pattern(system: System) -> NDArray:
+    """Where the compiled costates' e^{Ãt} and G̃(t) can be nonzero (4, n, n+1: the rows of
+    Φ, the columns of Φ, the rows of G̃ and of Φ G̃, each a count then the columns): the
+    Taylor coefficients' nonzeros, closed under the doublings (Φ ← Φ², G̃ ← G̃ + Φ G̃ Φᵀ).
+
+    Outside it every entry the dense doublings compute is a sum of products with a zero
+    factor, so skipping those products adds the same nonzero terms in the same order: the
+    same bits (tests/dynamics/test_kernels.py, against the dense kernel's bits). The
+    quadrotor's Φ has 23 of 100 such entries, G̃ 36."""
+    Phi_p, _, G_p, _ = series_at_zero(system)
+    phi, g = np.any(Phi_p != 0, axis=0), np.any(G_p != 0, axis=0)
+    while True:
+        phi_next = phi | ((phi.astype(int) @ phi) > 0)
+        g_next = g | ((phi.astype(int) @ g @ phi.T) > 0)
+        if np.array_equal(phi_next, phi) and np.array_equal(g_next, g):
+            break
+        phi, g = phi_next, g_next
+    n = system.n
+    out = np.zeros((4, n, n + 1), dtype=np.int64)
+    for p, mask in enumerate((phi, phi.T, g, (phi.astype(int) @ g) > 0)):
+        for i, row in enumerate(mask):
+            cols = np.flatnonzero(row)
+            out[p, i, 0] = cols.size
+            out[p, i, 1:1 + cols.size] = cols
+    out.setflags(write=False)
     return out
 
 

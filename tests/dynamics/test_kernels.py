@@ -280,3 +280,67 @@ def test_the_compiled_initial_costates_equal_their_numpy_form(name):
     assert np.all(np.abs(got - ref) <= tol * scale)
     alone = initial_costates_compiled(s, conns.subset(np.array([7])))  # batch-independent
     assert np.array_equal(alone[0], got[7])
+
+
+def _two_chains() -> System:
+    """Two 5-state chains of integrators, one with a damped link, and drift: a sparse
+    10-state system whose A is not nilpotent."""
+    A = np.diag(np.ones(9), 1)
+    A[4, 5] = 0.0
+    A[3, 3] = -0.4
+    B = np.zeros((10, 2))
+    B[4, 0] = B[9, 1] = 1.0
+    return System(A, B, c=np.linspace(-0.2, 0.3, 10), R=np.diag([0.5, 2.0]), name="chains")
+
+
+def _chain(n: int) -> System:
+    """An n-state chain of integrators: for n = 20 the Taylor series at zero ends at t^18, so
+    Φ's entries beyond the 18th superdiagonal appear only through the doublings' products
+    (the pattern's closure)."""
+    B = np.zeros((n, 1))
+    B[-1, 0] = 1.0
+    return System(np.diag(np.ones(n - 1), 1), B, name=f"chain{n}")
+
+
+@pytest.mark.parametrize("system", [presets.quadrotor(), _two_chains()],
+                         ids=["quadrotor", "two_chains"])
+def test_the_costates_sparse_doublings_give_the_dense_doublings_bits(system):
+    """The doublings may visit only the entries costate_pattern says can be nonzero: λ(0) is
+    the same bits as with every entry visited, over arrival times of 0 to 6 doublings."""
+    from dfmt_cli.dynamics.costates_jit import initial_costates as kernel
+    from dfmt_cli.dynamics.propagation import series_at_zero
+    from dfmt_cli.dynamics.trajectory import costate_pattern
+
+    rng = np.random.default_rng(11)
+    x0, x1 = rng.uniform(-1, 1, (2, 300, system.n))
+    tau = np.exp(rng.uniform(np.log(1e-3), np.log(6.0), 300))
+    Phi_p, k_p, G_p, theta = series_at_zero(system)
+    pattern = costate_pattern(system)
+    out = {}
+    for sparse in (True, False):
+        out[sparse] = np.empty((300, system.n))
+        kernel(x0, x1, tau, np.ascontiguousarray(system.staircase.V), Phi_p, k_p, G_p,
+               float(system.A_norm), float(theta), pattern, sparse, out[sparse])
+    assert np.isfinite(out[False]).any()
+    assert np.array_equal(out[True], out[False], equal_nan=True)
+
+
+def test_the_costate_pattern_holds_every_entry_the_doublings_can_make_nonzero():
+    """Closed under Φ ← Φ² and G̃ ← G̃ + Φ G̃ Φᵀ, including entries no Taylor coefficient has
+    (a 20-state chain's series at zero ends at t^18)."""
+    from dfmt_cli.dynamics.propagation import series_at_zero
+    from dfmt_cli.dynamics.trajectory import costate_pattern
+
+    system = _chain(20)
+    pattern = costate_pattern(system)
+    masks = np.zeros((4, 20, 20), dtype=bool)
+    for p in range(4):
+        for i in range(20):
+            masks[p, i, pattern[p, i, 1:1 + pattern[p, i, 0]]] = True
+    phi, g = masks[0].astype(int), masks[2].astype(int)
+    assert np.array_equal(masks[1], masks[0].T)
+    assert np.array_equal(masks[3], (phi @ g) > 0)
+    assert not np.any(((phi @ phi) > 0) & ~masks[0])
+    assert not np.any(((phi @ g @ phi.T) > 0) & ~masks[2])
+    in_series = np.any(series_at_zero(system)[0] != 0, axis=0)
+    assert np.any(masks[0] & ~in_series)  # what the closure adds

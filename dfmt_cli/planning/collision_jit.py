@@ -18,22 +18,29 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..jit import kernel
+from ..jit import inlined, kernel
 from ..world.obstacles_jit import path_hits
 
 _EXPM_TERMS = 14  # as batched.expm_small: ‖X‖₁ ≤ 1/4 after scaling
 _EPS = 2.220446049250313e-16  # float64's machine epsilon
 
 
-@kernel
-def _matmul(X: NDArray, Y: NDArray) -> NDArray:
+@inlined
+def _multiply(X: NDArray, Y: NDArray, out: NDArray) -> None:
+    """out = X Y, each entry Σ_j X[a, j] Y[j, b] from 0 in the order of j, a row of out at a
+    time, skipping the terms whose X[a, j] is zero (they add an exact zero: the same bits;
+    the Hamiltonian's blocks are mostly zeros). out allocated by the caller (inlined there:
+    the compiler then knows it aliases nothing, and the row runs in vector instructions)."""
     k, m = X.shape[0], Y.shape[1]
-    out = np.zeros((k, m))
     for a in range(k):
+        for b in range(m):
+            out[a, b] = 0.0
         for j in range(X.shape[1]):
+            x = X[a, j]
+            if x == 0.0:
+                continue
             for b in range(m):
-                out[a, b] += X[a, j] * Y[j, b]
-    return out
+                out[a, b] += x * Y[j, b]
 
 
 @kernel
@@ -49,10 +56,15 @@ def _expm(M: NDArray) -> NDArray:
     s = math.ceil(math.log2(max(norm / 0.25, 1.0)))
     X = M / 2.0 ** s
     E = np.eye(k)
+    P = np.empty((k, k))
     for p in range(_EXPM_TERMS, 0, -1):  # Horner: I + X/1 (I + X/2 (I + …))
-        E = np.eye(k) + _matmul(X, E) / p
+        _multiply(X, E, P)
+        for a in range(k):
+            for b in range(k):
+                E[a, b] = (1.0 if a == b else 0.0) + P[a, b] / p
     for _ in range(s):
-        E = _matmul(E, E)
+        _multiply(E, E, P)
+        E, P = P, E
     return E
 
 
@@ -65,37 +77,58 @@ def _rollout(z0: NDArray, tau: float, steps: int, n: int, taylor: NDArray, H: ND
     if nilpotent:
         J = taylor.shape[0] // n
         terms = np.zeros((J, n))
-        for j in range(J):
-            for i in range(n):
-                acc = 0.0
-                for ell in range(z0.size):
-                    acc += z0[ell] * taylor[j * n + i, ell]
-                terms[j, i] = acc
+        for j in range(J):  # terms[j, i] = Σ_ell z0[ell] taylor[j n + i, ell], ell in order
+            for ell in range(z0.size):
+                z = z0[ell]
+                for i in range(n):
+                    terms[j, i] += z * taylor[j * n + i, ell]
+        x = np.empty(n)
         for s in range(steps + 1):
             t = min(dt * s, tau)
             for i in range(n):
-                x = terms[J - 1, i]
-                for j in range(J - 2, -1, -1):  # Horner in t
-                    x = x * t + terms[j, i]
-                out[s, i] = x
+                x[i] = terms[J - 1, i]
+            for j in range(J - 2, -1, -1):  # Horner in t, the components together
+                for i in range(n):
+                    x[i] = x[i] * t + terms[j, i]
+            for i in range(n):
+                out[s, i] = x[i]
         return out
     E = _expm(H * dt)
-    Z = np.empty((steps + 1, z0.size))
+    k = z0.size
+    ET = np.empty((k, k))
+    P = np.empty((k, k))
+    Z = np.empty((steps + 1, k))
     Z[0] = z0
     have = 1
     while have < steps + 1:  # z_{have+j} = E^{have} z_j, as rollout's doubling
+        for b in range(k):
+            for a in range(k):
+                ET[b, a] = E[a, b]
+        # z_{have+j}[a] = Σ_b E[a, b] z_j[b] in the order of b: Z's row as the product ET's
         for j in range(min(have, steps + 1 - have)):
-            for a in range(z0.size):
-                acc = 0.0
-                for b in range(z0.size):
-                    acc += Z[j, b] * E[a, b]
-                Z[have + j, a] = acc
-        E = _matmul(E, E)
+            _row_times(Z, j, ET, have + j)
+        _multiply(E, E, P)
+        E, P = P, E
         have *= 2
     for s in range(steps + 1):
         for i in range(n):
             out[s, i] = Z[s, i]
     return out
+
+
+@inlined
+def _row_times(Z: NDArray, j: int, ET: NDArray, target: int) -> None:
+    """Z[target] = Z[j] ET (= E Z[j]), each entry summed from 0 in the order of ET's rows,
+    skipping Z[j]'s zeros (exact zeros added: the same bits)."""
+    k = ET.shape[0]
+    for a in range(k):
+        Z[target, a] = 0.0
+    for b in range(k):
+        z = Z[j, b]
+        if z == 0.0:
+            continue
+        for a in range(k):
+            Z[target, a] += z * ET[b, a]
 
 
 @kernel

@@ -159,6 +159,33 @@ def test_compiled_collision_verdicts_equal_the_numpy_checker(problem):
     assert 30 < compiled.sum() < 570
 
 
+
+@pytest.mark.parametrize("system", [presets.clohessy_wiltshire(dim=3), unstable_system(),
+                                    presets.quadrotor(), presets.double_integrator(dim=2)],
+                         ids=["cw3", "unstable", "quadrotor", "di2"])
+def test_the_compiled_rollout_gives_the_numpy_rollouts_states(system):
+    """The collision checker's samples of an edge: e^{H kτ/S} z(0) by one step matrix and its
+    doublings (or the nilpotent polynomial), the states of trajectory.rollout to 1e-12."""
+    from dfmt_cli.dynamics.trajectory import _hamiltonian, initial_costates, rollout
+    from dfmt_cli.planning.collision_jit import _rollout
+
+    rng = np.random.default_rng(5)
+    n = system.n
+    x0, x1 = rng.uniform(-1, 1, (2, 40, n))
+    conns = steer(system, x0, x1, tau_max=4.0)
+    lam0 = initial_costates(system, conns)
+    H, taylor = _hamiltonian(system)
+    for steps in (16, 37, 112):
+        ref = rollout(system, conns, steps, lam0)
+        for e in range(40):
+            z0 = np.concatenate([x0[e], lam0[e], [1.0]])
+            got = _rollout(z0, conns.tau[e], steps, n,
+                           taylor if taylor is not None else np.zeros((0, 2 * n + 1)), H,
+                           taylor is not None)
+            scale = np.abs(ref[e]).max()
+            assert np.abs(got - ref[e]).max() <= 1e-12 * scale
+            assert np.array_equal(got[0], x0[e])
+
 def test_compiled_point_tests_equal_numpy_with_many_boxes_balls_and_polygons():
     rng = np.random.default_rng(0)
     obstacles = []

@@ -28,9 +28,10 @@ _EPS = 2.220446049250313e-16  # float64's machine epsilon
 @inlined
 def _multiply(X: NDArray, Y: NDArray, out: NDArray) -> None:
     """out = X Y, each entry Σ_j X[a, j] Y[j, b] from 0 in the order of j, a row of out at a
-    time, skipping the terms whose X[a, j] is zero (they add an exact zero: the same bits;
-    the Hamiltonian's blocks are mostly zeros). out allocated by the caller (inlined there:
-    the compiler then knows it aliases nothing, and the row runs in vector instructions)."""
+    time, skipping the terms whose X[a, j] is zero (with Y finite, which the growth limits
+    keep it, they add an exact zero: the same bits; the Hamiltonian's blocks are mostly
+    zeros). out allocated by the caller (inlined there: the compiler then knows it aliases
+    nothing, and the row runs in vector instructions)."""
     k, m = X.shape[0], Y.shape[1]
     for a in range(k):
         for b in range(m):

@@ -103,8 +103,15 @@ event.register("numba:compile", _Compilations())
 # in the numpy forms the kernels are tested against, instead of raising.
 kernel = njit(cache=True, nogil=True, error_model="numpy")
 # a helper of a few short loops that its callers use: numba inlines its IR into theirs (its
-# arrays are then neither copied nor reference-counted per call: a third of its time)
+# arrays are then not passed per call: a third of its time; counted as its caller counts)
 inlined = njit(cache=True, nogil=True, error_model="numpy", inline="always")
+# a kernel that only borrows the arrays it is given and allocates none (numba refuses to compile
+# one that does): compiled without numba's reference counting, which otherwise increments and
+# decrements its array arguments, atomically, on every call wherever numba cannot prove the
+# pair redundant (a branch or an early return suffices; inlining into a counting caller
+# counts again). Helpers called per pair paid 15–20 % of a τ* search on one thread, more on
+# two, whose threads contend for the shared tables' counts (`borrowing` for them, then).
+borrowing = njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 
 @kernel

@@ -23,7 +23,8 @@ def test_every_module_that_compiles_kernels_is_hashed_and_only_jit_imports_numba
         text = path.read_text(encoding="utf-8")
         uses_numba = "from numba" in text or "import numba" in text
         assert not uses_numba or path.name == "jit.py", path
-        assert ("@kernel" in text) == (path.relative_to(PACKAGE).as_posix() in kernels), path
+        compiles = "@kernel" in text or "@borrowing" in text or "@inlined" in text
+        assert compiles == (path.relative_to(PACKAGE).as_posix() in kernels), path
 
 
 def test_the_cache_directory_follows_the_kernels_sources_and_nothing_else(tmp_path,

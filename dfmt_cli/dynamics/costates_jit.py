@@ -18,10 +18,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..jit import inlined, kernel
+from ..jit import borrowing, inlined, kernel
 
 
-@kernel
+@borrowing
 def _symmetrised_cholesky(G: NDArray, s: NDArray, L: NDArray) -> bool:
     """The equilibrated Cholesky factor ½(G + Gᵀ) = S L Lᵀ S, S = diag(√G_ii), into s and
     the lower triangle of L (batched.equilibrated_cholesky for one matrix; G's two triangles

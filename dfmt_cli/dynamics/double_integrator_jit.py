@@ -24,18 +24,18 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..jit import kernel
+from ..jit import borrowing, kernel
 
 _SQRT3 = math.sqrt(3.0)
 _MAX_NEWTON = 200
 
 
-@kernel
+@borrowing
 def _g(f4: float, f0: float, f1: float, f2: float, t: float) -> float:
     return ((f4 * t * t - f2) * t - 2.0 * f1) * t - 3.0 * f0
 
 
-@kernel
+@borrowing
 def _newton_step(f4: float, f0: float, f1: float, f2: float, t: float) -> float:
     """t − g(t)/g′(t)."""
     gt = ((f4 * t * t - f2) * t - 2.0 * f1) * t - 3.0 * f0
@@ -43,7 +43,7 @@ def _newton_step(f4: float, f0: float, f1: float, f2: float, t: float) -> float:
     return t - gt / dgt
 
 
-@kernel
+@borrowing
 def _above_roots(f4: float, f0: float, f1: float, f2: float) -> float:
     """A τ above every root of g (and above its inflection): each of f₂τ², 2f₁τ and 3f₀ is
     below f₄τ⁴/3 there (the cube root only where f₁ > 0: it is dear)."""
@@ -51,7 +51,7 @@ def _above_roots(f4: float, f0: float, f1: float, f2: float) -> float:
                math.sqrt(math.sqrt(9.0 * f0 / f4)))
 
 
-@kernel
+@borrowing
 def _root(f4: float, f0: float, f1: float, f2: float, lo: float, hi: float) -> float:
     """The root of g on (lo, hi) where g increases and g(lo) < 0 ≤ g(hi): Newton's method from
     the side where g has the shape that makes it monotone (concave below the inflection
@@ -122,7 +122,7 @@ def _newton_interleaved(f4: float, F0: NDArray, F1: NDArray, F2: NDArray, T: NDA
         count = still
 
 
-@kernel
+@borrowing
 def _cost(d: int, a0: NDArray, a1: NDArray, a2: NDArray, b0: NDArray, b1: NDArray, k: int,
           tau: float) -> float:
     """c(τ) of the pair in row k of a0, a1, b0 (a2, b1 shared), in the sum-of-squares form
@@ -141,7 +141,7 @@ def _cost(d: int, a0: NDArray, a1: NDArray, a2: NDArray, b0: NDArray, b1: NDArra
     return tau + (zz + vv) * inv
 
 
-@kernel
+@borrowing
 def _three_positive_roots(f4: float, f0: float, f1: float, f2: float) -> bool:
     """Whether g has three positive roots (c two local minima), for f₀ > 0: Descartes' rule
     allows it only with f₂ > 0 and f₁ < 0, and then it holds iff all four roots are real
@@ -157,7 +157,7 @@ def _three_positive_roots(f4: float, f0: float, f1: float, f2: float) -> bool:
     return disc > 0.0
 
 
-@kernel
+@borrowing
 def _late_root_at_rest(f4: float, f0: float, f1: float, f2: float) -> float:
     """The one minimum of c where f₀ = 0 (no position offset to cover), or nan: g(0) = 0, and
     the minimum is the root of g above the largest root s₃ of g′ (a depressed cubic, closed

@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..jit import kernel
+from ..jit import borrowing, kernel
 from .hermite_jit import centre_derivatives, falling, hermite_start, top_slope
 from .refine_jit import refine
 from .sparsity import A_S, BELOW, GRID, PHI
@@ -35,7 +35,7 @@ from .sparsity import A as A_ROWS
 from .sparsity import V as V_ROWS
 
 
-@kernel
+@borrowing
 def _grid_costs(z: NDArray, times: NDArray, S: NDArray, S_probe: NDArray, rows: NDArray,
                 U: NDArray, C: NDArray) -> None:
     """C[g] = c(τ_g) = τ_g + Σ_i U[i, g]², U[i, g] = Σ_j z_j S_ij[g] (inf where G(τ_g) is
@@ -74,14 +74,14 @@ def _grid_costs(z: NDArray, times: NDArray, S: NDArray, S_probe: NDArray, rows: 
             C[K] += acc * acc
 
 
-@kernel
+@borrowing
 def _top_is_a_basin(C: NDArray, K: int) -> bool:
     """Whether `_basins` refines the grid's top point (its basin test with c(τ_K) = ∞), the one
     basin that reads the probe C[K]."""
     return C[K - 1] < math.inf and (K == 1 or C[K - 2] >= C[K - 1])
 
 
-@kernel
+@borrowing
 def _times(M: NDArray, x: NDArray, rows: NDArray, pattern: int, i: int) -> float:
     """(M x)_i over row i's structural nonzeros (M's pattern in rows)."""
     acc = 0.0
@@ -91,7 +91,7 @@ def _times(M: NDArray, x: NDArray, rows: NDArray, pattern: int, i: int) -> float
     return acc
 
 
-@kernel
+@borrowing
 def _drift(x0: NDArray, A: NDArray, c: NDArray, rows: NDArray, z: NDArray) -> float:
     """z = Ax₀ + c into z, and ‖z‖²."""
     zz = 0.0
@@ -101,7 +101,7 @@ def _drift(x0: NDArray, A: NDArray, c: NDArray, rows: NDArray, z: NDArray) -> fl
     return zz
 
 
-@kernel
+@borrowing
 def _term(below: NDArray, p: int, z: NDArray, rows: NDArray) -> float:
     """‖below[p] z‖²: the bound's term p (h^{p+1}/(p+1)! W₀A^p z), squared (z may be longer
     than n: scratch)."""
@@ -115,7 +115,7 @@ def _term(below: NDArray, p: int, z: NDArray, rows: NDArray) -> float:
     return vv
 
 
-@kernel
+@borrowing
 def _offset(x0: NDArray, x1: NDArray, W0: NDArray, rows: NDArray, diff: NDArray) -> float:
     """‖W₀(x₁ − x₀)‖²."""
     for j in range(x0.size):
@@ -127,7 +127,7 @@ def _offset(x0: NDArray, x1: NDArray, W0: NDArray, rows: NDArray, diff: NDArray)
     return dd
 
 
-@kernel
+@borrowing
 def _gap_squared(offset: float, reach: float) -> float:
     """The bound below the grid (global_search.lower_bound_below): max(‖W₀(x₁ − x₀)‖ − reach,
     0)², from offset = ‖W₀(x₁ − x₀)‖."""
@@ -135,14 +135,14 @@ def _gap_squared(offset: float, reach: float) -> float:
     return gap * gap
 
 
-@kernel
+@borrowing
 def _bound_from_reach(x0: NDArray, x1: NDArray, W0: NDArray, rows: NDArray,
                       diff: NDArray, reach: float) -> float:
     """The pair's part of the bound below the grid, given its source's reach."""
     return _gap_squared(math.sqrt(_offset(x0, x1, W0, rows, diff)), reach)
 
 
-@kernel
+@borrowing
 def _reach(below: NDArray, below_tail: float, rows: NDArray, z: NDArray, zz: float,
            first: float) -> float:
     """Σ_p h^{p+1}/(p+1)! ‖W₀A^p z‖ + tail·‖z‖, given its term p = 0 (first)."""
@@ -152,7 +152,7 @@ def _reach(below: NDArray, below_tail: float, rows: NDArray, z: NDArray, zz: flo
     return reach + below_tail * math.sqrt(zz)
 
 
-@kernel
+@borrowing
 def _reach_below(x0: NDArray, A: NDArray, c: NDArray, below: NDArray, below_tail: float,
                  rows: NDArray, z: NDArray) -> float:
     """The source's part of the bound below the grid: Σ_p h^{p+1}/(p+1)! ‖W₀A^p z‖ + tail·‖z‖,
@@ -161,7 +161,7 @@ def _reach_below(x0: NDArray, A: NDArray, c: NDArray, below: NDArray, below_tail
     return _reach(below, below_tail, rows, z, zz, math.sqrt(_term(below, 0, z, rows)))
 
 
-@kernel
+@borrowing
 def _below_may_be_cheaper(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: NDArray,
                           below: NDArray, below_tail: float, rows: NDArray, z: NDArray,
                           diff: NDArray, reach_scale: float, cost: float) -> bool:
@@ -179,7 +179,7 @@ def _below_may_be_cheaper(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: 
     return _gap_squared(offset, _reach(below, below_tail, rows, z, zz, first)) < cost
 
 
-@kernel
+@borrowing
 def _beyond_the_best(taus: NDArray, a: int, best_cost: float) -> bool:
     """Whether no basin at grid point a or above can beat or tie best_cost: refine keeps τ in
     [τ_{a−1}, τ_{a+1}] (τ_a + (τ_{a−1} − τ_a) is τ_{a−1} exactly: grid ratio ≤ 1.1, Sterbenz),
@@ -188,7 +188,7 @@ def _beyond_the_best(taus: NDArray, a: int, best_cost: float) -> bool:
     return a > 0 and taus[a - 1] > best_cost
 
 
-@kernel
+@borrowing
 def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray,
             As: NDArray, Qs: NDArray, cs: NDArray, phi_packed: NDArray, k_packed: NDArray,
             Ws: NDArray, dG: NDArray, hermite: NDArray, rows: NDArray, packed: NDArray,

@@ -25,7 +25,7 @@ import math
 
 from numpy.typing import NDArray
 
-from ..jit import inlined, kernel
+from ..jit import borrowing, inlined
 from .sparsity import SYM, WS, WS_T, Q
 
 
@@ -82,7 +82,7 @@ def _curvature(Ws: NDArray, dG: NDArray, g: int, series: NDArray, rows: NDArray,
     return -2.0 * dd
 
 
-@kernel
+@borrowing
 def centre_derivatives(Ws: NDArray, dG: NDArray, U: NDArray, a: int, series: NDArray,
                        Qs: NDArray, rows: NDArray, vec: NDArray,
                        scratch: NDArray) -> tuple[float, float]:
@@ -94,7 +94,7 @@ def centre_derivatives(Ws: NDArray, dG: NDArray, U: NDArray, a: int, series: NDA
     return d1, _curvature(Ws, dG, a, series, rows, vec, scratch)
 
 
-@kernel
+@borrowing
 def top_slope(Ws: NDArray, U: NDArray, a: int, Qs: NDArray, rows: NDArray, vec: NDArray,
               scratch: NDArray) -> tuple[float, float]:
     """c′(τ_a) and the size of its terms (`centre_derivatives` without c″, which needs x̄'s
@@ -103,7 +103,7 @@ def top_slope(Ws: NDArray, U: NDArray, a: int, Qs: NDArray, rows: NDArray, vec: 
     return d1, scratch[2, 0]
 
 
-@kernel
+@borrowing
 def falling(d1: float, size: float) -> bool:
     """Whether c′ < 0 for certain from the grid's d1 = c′(τ_a), its terms of size `size`
     (`centre_derivatives`): below zero by far more than the rounding of those terms (10⁻⁸ of
@@ -120,7 +120,7 @@ def _coefficient(hermite: NDArray, a: int, p: int, e: tuple) -> float:
     return acc
 
 
-@kernel
+@borrowing
 def hermite_start(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, d1: float,
                   d2: float, U: NDArray, Ws: NDArray, hermite: NDArray, Qs: NDArray,
                   rows: NDArray, vec: NDArray, scratch: NDArray) -> float:

@@ -12,7 +12,7 @@ import math
 
 from numpy.typing import NDArray
 
-from ..jit import kernel
+from ..jit import borrowing
 from .sparsity import LOWER, SYM, UPPER, Q
 
 _GOLDEN = 0.3819660112501051
@@ -22,7 +22,7 @@ _ROUNDING = 2.0 ** -52  # float64's relative spacing
 _DECREASE_TOL = 1e-8  # global_search._DECREASE_TOL
 
 
-@kernel
+@borrowing
 def _evaluate(tau_a: float, delta: float, a: int, series: NDArray, Qs: NDArray,
               rows: NDArray, packed: NDArray, cholesky: NDArray, mats: NDArray, flat: NDArray,
               vec: NDArray, out: NDArray, derivatives: bool = True) -> None:
@@ -125,7 +125,7 @@ def _evaluate(tau_a: float, delta: float, a: int, series: NDArray, Qs: NDArray,
     out[2] = -2.0 * dd
 
 
-@kernel
+@borrowing
 def _factor(mats: NDArray, vec: NDArray, cholesky: NDArray) -> bool:
     """The equilibrated Cholesky factor G̃ = S L Lᵀ S, S = diag(√G̃_ii), of G̃ = mats[0]
     (its lower triangle) into vec[7] (S's diagonal) and L = mats[2]
@@ -150,7 +150,7 @@ def _factor(mats: NDArray, vec: NDArray, cholesky: NDArray) -> bool:
     return True
 
 
-@kernel
+@borrowing
 def refine(taus: NDArray, a: int, c_lo: float, c_a: float, c_hi: float, start: float,
            series: NDArray, Qs: NDArray, rows: NDArray,
            packed: NDArray, cholesky: NDArray, mats: NDArray, flat: NDArray, vec: NDArray,

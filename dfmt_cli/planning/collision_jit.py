@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..jit import inlined, kernel
+from ..jit import borrowing, inlined, kernel
 from ..world.obstacles_jit import path_hits
 
 _EXPM_TERMS = 14  # as batched.expm_small: ‖X‖₁ ≤ 1/4 after scaling
@@ -203,7 +203,7 @@ def check_edges(X0: NDArray, LAM0: NDArray, TAU: NDArray, taylor: NDArray, H: ND
 
 # ---- control bounds (dynamics/control_range.py: the method and its numpy form) ---------------
 
-@kernel
+@borrowing
 def _poly_value(a: NDArray, deg: int, t: float) -> float:
     v = a[deg]
     for i in range(deg - 1, -1, -1):
@@ -211,7 +211,7 @@ def _poly_value(a: NDArray, deg: int, t: float) -> float:
     return v
 
 
-@kernel
+@borrowing
 def _bisect(a: NDArray, deg: int, lo: float, hi: float, f_lo: float) -> float:
     """The root of the polynomial in [lo, hi], where it is monotone and changes sign."""
     for _ in range(200):

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..jit import kernel
+from ..jit import borrowing, kernel
 
 _LEAF = 16  # measured on the maze's Near search: 8 … 48 within 10 %, 16 fastest
 
@@ -29,7 +29,7 @@ def node_count(m: int) -> int:
     return int(_count(m))
 
 
-@kernel
+@borrowing
 def _count(m: int) -> int:
     if m <= _LEAF:
         return 1
@@ -37,7 +37,7 @@ def _count(m: int) -> int:
     return 1 + _count(half) + _count(m - half)
 
 
-@kernel
+@borrowing
 def _select(perm: NDArray, values: NDArray, lo: int, hi: int, k: int) -> None:
     """Reorder perm[lo:hi] so that perm[k] holds the k-th smallest values[perm[·]] and every
     entry before it is ≤ it, every entry after it ≥ it (Hoare's quickselect, median of three)."""
@@ -115,7 +115,7 @@ def build(points: NDArray, perm: NDArray, tpoints: NDArray, mid: NDArray, half: 
             tpoints[d, i] = points[perm[i], d]
 
 
-@kernel
+@borrowing
 def _near(mid: NDArray, half: NDArray, node: int, centres: NDArray, r2: NDArray) -> bool:
     """Whether some ball (centres[q], √r2[q]) meets the node's box."""
     Q, D = centres.shape

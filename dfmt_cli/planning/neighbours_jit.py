@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..jit import kernel
+from ..jit import borrowing, kernel
 from .kdtree import query
 
 
@@ -28,7 +28,7 @@ def _grow(arr: NDArray, need: int) -> NDArray:
     return bigger
 
 
-@kernel
+@borrowing
 def _digits(m: int) -> tuple[int, int]:
     """(digit bits, passes) of `sorted_indices` for indices below m: as few counting passes as
     keep each one's histogram at 2¹¹ buckets or fewer."""
@@ -68,7 +68,7 @@ def sorted_indices(a: NDArray, n: int, tmp: NDArray, hist: NDArray, digit: int,
     return src
 
 
-@kernel
+@borrowing
 def _balls(x: NDArray, z: NDArray, zz: float, WPhi: NDArray, Wk: NDArray, base: NDArray,
            reach: NDArray, reach_tail: NDArray, slice_of: NDArray, slack: float,
            centres: NDArray, r2: NDArray, acc: NDArray, vv: NDArray, radius: NDArray) -> None:

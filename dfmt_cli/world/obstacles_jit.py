@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..jit import kernel
+from ..jit import borrowing, kernel
 
 BOX, BALL, POLYGON = 0, 1, 2
 _GRID_MIN_OBSTACLES = 16  # below this every query simply tests every obstacle
@@ -108,7 +108,7 @@ def _grid_lists(first: NDArray, last: NDArray, shape: NDArray) -> tuple[NDArray,
     return start, owners[order].astype(np.int64)
 
 
-@kernel
+@borrowing
 def _segment_hits_box(p0: NDArray, p1: NDArray, lo: NDArray, hi: NDArray, k: int) -> bool:
     """Slab test of the closed segment p0–p1 against the closed box [lo[k], hi[k]]
     (geometry._segments_hit_boxes)."""
@@ -133,7 +133,7 @@ def _segment_hits_box(p0: NDArray, p1: NDArray, lo: NDArray, hi: NDArray, k: int
     return max(enter, t_in) <= min(leave, t_out)
 
 
-@kernel
+@borrowing
 def _segment_hits_ball(p0: NDArray, p1: NDArray, c: NDArray, r: NDArray, k: int) -> bool:
     """The closest point of the segment to c[k] is within r[k] (geometry._segments_hit_balls)."""
     d = p0.size
@@ -152,12 +152,12 @@ def _segment_hits_ball(p0: NDArray, p1: NDArray, c: NDArray, r: NDArray, k: int)
     return d2 <= r[k] * r[k]
 
 
-@kernel
+@borrowing
 def _orient(px: float, py: float, qx: float, qy: float, rx: float, ry: float) -> float:
     return (qx - px) * (ry - py) - (qy - py) * (rx - px)
 
 
-@kernel
+@borrowing
 def _point_segment2(px: float, py: float, qx: float, qy: float, rx: float,
                     ry: float) -> float:
     """Squared distance from p to the closed segment qr."""
@@ -169,7 +169,7 @@ def _point_segment2(px: float, py: float, qx: float, qy: float, rx: float,
     return ex * ex + ey * ey
 
 
-@kernel
+@borrowing
 def _segment_distance2(ax: float, ay: float, bx: float, by: float, cx: float, cy: float,
                        dx: float, dy: float) -> float:
     """Squared distance between the closed segments ab and cd (0 when they cross)."""
@@ -184,7 +184,7 @@ def _segment_distance2(ax: float, ay: float, bx: float, by: float, cx: float, cy
                _point_segment2(cx, cy, ax, ay, bx, by), _point_segment2(dx, dy, ax, ay, bx, by))
 
 
-@kernel
+@borrowing
 def _inside_polygon(x: float, y: float, xy: NDArray, first: int, stop: int) -> bool:
     """Even–odd rule (the boundary is handled by the distance test of the caller)."""
     inside = False
@@ -197,7 +197,7 @@ def _inside_polygon(x: float, y: float, xy: NDArray, first: int, stop: int) -> b
     return inside
 
 
-@kernel
+@borrowing
 def _segment_hits_polygon(p0: NDArray, p1: NDArray, xy: NDArray, first: int, stop: int,
                           tol: float) -> bool:
     if _inside_polygon(p0[0], p0[1], xy, first, stop):

@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ...jit import kernel
+from ...jit import borrowing, kernel
 from .parents_jit import joined, left, scan
 
 NEEDS_VERDICTS, REACHED, EMPTIED = 0, 1, 2  # what `expand` returned
@@ -31,13 +31,13 @@ STATE = ("z", "expanded", "asked", "h_size", "requested", "stamp")
 Z, EXPANDED, ASKED, H_SIZE, REQUESTED, STAMP = range(len(STATE))
 
 
-@kernel
+@borrowing
 def _before(c1: float, v1: int, c2: float, v2: int) -> bool:
     """Heap order: by Cost, then by node index (line 19's ties go to the lowest index)."""
     return c1 < c2 or (c1 == c2 and v1 < v2)
 
 
-@kernel
+@borrowing
 def push(h_key: NDArray, h_node: NDArray, size: int, c: float, v: int) -> int:
     """v joins the binary heap at key c; returns the new size."""
     i = size
@@ -51,7 +51,7 @@ def push(h_key: NDArray, h_node: NDArray, size: int, c: float, v: int) -> int:
     return size + 1
 
 
-@kernel
+@borrowing
 def pop(h_key: NDArray, h_node: NDArray, size: int) -> int:
     """Remove the heap's first node and return it (the heap then holds size − 1)."""
     top = h_node[0]
@@ -74,7 +74,7 @@ def pop(h_key: NDArray, h_node: NDArray, size: int) -> int:
     return top
 
 
-@kernel
+@borrowing
 def peek(h_key: NDArray, h_node: NDArray, size: int, k: int, front: NDArray,
          out: NDArray) -> int:
     """The nodes of the k first heap entries, in order, into `out` (plan.peek: a best-first walk
@@ -100,7 +100,7 @@ def peek(h_key: NDArray, h_node: NDArray, size: int, k: int, front: NDArray,
     return n
 
 
-@kernel
+@borrowing
 def _unknown_parent_edges(xs: NDArray, edge: NDArray, verdict: NDArray, request: NDArray,
                           n: int) -> int:
     """Append to request[:n] the edges (y_min, x) of the xs whose verdict is unknown (distinct
@@ -112,7 +112,7 @@ def _unknown_parent_edges(xs: NDArray, edge: NDArray, verdict: NDArray, request:
     return n
 
 
-@kernel
+@borrowing
 def _guesses(x_near: NDArray, indptr: NDArray, indices: NDArray, bwd_indptr: NDArray,
              bwd_indices: NDArray, bwd_cost: NDArray, bwd_edge: NDArray, h_cost: NDArray,
              unvisited: NDArray, h_key: NDArray, h_node: NDArray, known: NDArray, y: NDArray,

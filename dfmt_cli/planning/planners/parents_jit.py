@@ -10,10 +10,10 @@ import math
 
 from numpy.typing import NDArray
 
-from ...jit import kernel
+from ...jit import borrowing
 
 
-@kernel
+@borrowing
 def scan(xs: NDArray, bwd_indptr: NDArray, bwd_indices: NDArray, bwd_cost: NDArray,
          bwd_edge: NDArray, h_cost: NDArray, known: NDArray, y: NDArray, best: NDArray,
          edge: NDArray) -> None:
@@ -35,7 +35,7 @@ def scan(xs: NDArray, bwd_indptr: NDArray, bwd_indices: NDArray, bwd_cost: NDArr
         known[x] = True
 
 
-@kernel
+@borrowing
 def joined(new: NDArray, cost: NDArray, indptr: NDArray, indices: NDArray, gcost: NDArray,
            known: NDArray, y: NDArray, best: NDArray, edge: NDArray) -> None:
     """The nodes `new` entered H at Cost `cost`: improve the known entries of their Near⁺
@@ -53,7 +53,7 @@ def joined(new: NDArray, cost: NDArray, indptr: NDArray, indices: NDArray, gcost
                 edge[x] = e
 
 
-@kernel
+@borrowing
 def left(z: int, near_z: NDArray, y: NDArray, known: NDArray) -> None:
     """z left H: the entries it was y_min of go stale."""
     for x in near_z:

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..jit import inlined, kernel
+from ..jit import borrowing, inlined, kernel
 from .global_search_jit import (
     _basins,
     _bound_from_reach,
@@ -78,13 +78,29 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
     """
     n = X0.shape[1]
     K = taus.size
-    C = np.empty(K + 1)
-    series, y_source, mats, flat, vec, terms, slopes, out, U = _scratch(G_packed, n)
-    images = np.empty((n, K + 1))  # M_k x₀ + b_k by component, the probe's last
-    squares = np.empty(K)  # `_near_grid_costs`' sums: here, so that it aliases nothing
-    z = np.empty(n)
-    diff = np.empty(n)
-    W0_ok = not np.isnan(W0).any()
+    # the scratch, then every pair in a kernel that counts no references (jit.borrowing, as
+    # global_search_jit.search_pairs): C, the source's images M_k x₀ + b_k by component (the
+    # probe's last), `_near_grid_costs`' sums (allocated here, they alias nothing), z, diff
+    work = (np.empty(K + 1), np.empty((n, K + 1)), np.empty(K), np.empty(n), np.empty(n),
+            *_scratch(G_packed, n))
+    table = (taus, times, phi_packed, k_packed, Ws, dG, hermite, V, As, Qs, cs, A, c, W0, below,
+             rows, packed, cholesky)
+    _each_pair(X0, X1, src, dst, target_images, M, b, table, work, below_tail, floor,
+               not np.isnan(W0).any(), out_tau, out_cost, out_lower)
+
+
+@borrowing
+def _each_pair(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, target_images: NDArray,
+               M: NDArray, b: NDArray, table: tuple, work: tuple, below_tail: float,
+               floor: float, W0_ok: bool, out_tau: NDArray, out_cost: NDArray,
+               out_lower: NDArray) -> None:
+    """`search_under`'s loop over its pairs: table, its arrays; work, its scratch."""
+    (taus, times, phi_packed, k_packed, Ws, dG, hermite, V, As, Qs, cs, A, c, W0, below, rows,
+     packed, cholesky) = table
+    (C, images, squares, z, diff, series, y_source, mats, flat, vec, terms, slopes, out,
+     U) = work
+    n = X0.shape[1]
+    K = taus.size
     reach = 0.0
     current = -1
     for k in range(src.size):

@@ -102,8 +102,9 @@ event.register("numba:compile", _Compilations())
 # on threads (threads.map_blocks); error_model numpy: a division by zero gives inf or nan, as
 # in the numpy forms the kernels are tested against, instead of raising.
 kernel = njit(cache=True, nogil=True, error_model="numpy")
-# a helper of a few short loops that its callers use: numba inlines its IR into theirs (its
-# arrays are then not passed per call: a third of its time; counted as its caller counts)
+# a helper its callers use per pair or per term: numba inlines its IR into theirs, so its
+# arrays, a dozen words each, are not passed on every call (a third of a helper of a few short
+# loops; 4–6 % of a τ* search for its three per-pair steps); counted as its caller counts
 inlined = njit(cache=True, nogil=True, error_model="numpy", inline="always")
 # a kernel that only borrows the arrays it is given and allocates none (numba refuses to compile
 # one that does): compiled without numba's reference counting, which otherwise increments and

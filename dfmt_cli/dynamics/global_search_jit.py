@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..jit import borrowing, kernel
+from ..jit import borrowing, inlined, kernel
 from .hermite_jit import centre_derivatives, falling, hermite_start, top_slope
 from .refine_jit import refine
 from .sparsity import A_S, BELOW, GRID, PHI
@@ -35,7 +35,7 @@ from .sparsity import A as A_ROWS
 from .sparsity import V as V_ROWS
 
 
-@borrowing
+@inlined
 def _grid_costs(z: NDArray, times: NDArray, S: NDArray, S_probe: NDArray, rows: NDArray,
                 U: NDArray, row: NDArray, squares: NDArray, C: NDArray) -> None:
     """C[g] = c(τ_g) = τ_g + Σ_i U[i, g]², U[i, g] = Σ_j z_j S_ij[g] (inf where G(τ_g) is
@@ -166,7 +166,7 @@ def _reach_below(x0: NDArray, A: NDArray, c: NDArray, below: NDArray, below_tail
     return _reach(below, below_tail, rows, z, zz, math.sqrt(_term(below, 0, z, rows)))
 
 
-@borrowing
+@inlined
 def _below_may_be_cheaper(x0: NDArray, x1: NDArray, A: NDArray, c: NDArray, W0: NDArray,
                           below: NDArray, below_tail: float, rows: NDArray, z: NDArray,
                           diff: NDArray, reach_scale: float, cost: float) -> bool:
@@ -193,13 +193,13 @@ def _beyond_the_best(taus: NDArray, a: int, best_cost: float) -> bool:
     return a > 0 and taus[a - 1] > best_cost
 
 
-@borrowing
+@inlined
 def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray,
             As: NDArray, Qs: NDArray, cs: NDArray, phi_packed: NDArray, k_packed: NDArray,
             Ws: NDArray, dG: NDArray, hermite: NDArray, rows: NDArray, packed: NDArray,
             cholesky: NDArray, series: NDArray, y_source: NDArray, source: int,
             mats: NDArray, flat: NDArray, vec: NDArray, terms: NDArray, slopes: NDArray,
-            out: NDArray) -> None:
+            out: NDArray, found: NDArray) -> None:
     """Every local minimum of the grid costs C refined (global_search._search's basins): the
     lowest (τ, c), ties to the shorter time, into out[3], out[4].
 
@@ -209,7 +209,8 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
     vec[8], vec[9], vec[10]: x̃₀, x̃₁ and w; vec[:8] and the rest of the scratch: `refine`'s.
     c′ and c″ at each basin's grid point come from the grid's U and the whitening Ws, and an
     interior basin starts at the minimum of its Hermite polynomial (hermite_jit; slopes is its
-    scratch).
+    scratch). found (K,): the basins' grid points, listed first without a branch (a branch per
+    grid point on the costs mispredicted where each pair's basin lies).
     """
     n = x0.size
     K = taus.size
@@ -230,16 +231,21 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
             j = rows[A_S, i, t]
             acc += vec[9, j] * As[i, j]
         vec[10, i] = acc + cs[i]
+    count = 0
+    for a in range(K):
+        c_lo = C[a - 1] if a > 0 else math.inf
+        c_hi = C[a + 1] if a < K - 1 else math.inf
+        found[count] = a
+        count += c_lo >= C[a] and c_hi >= C[a] and C[a] < math.inf
     best_tau = math.nan
     best_cost = math.inf
-    for a in range(K):
+    for b in range(count):
+        a = found[b]
         if _beyond_the_best(taus, a, best_cost):
             break
         ca = C[a]
         c_lo = C[a - 1] if a > 0 else math.inf
         c_hi = C[a + 1] if a < K - 1 else math.inf
-        if not (c_lo >= ca and c_hi >= ca and ca < math.inf):
-            continue
         if a == K - 1 and K > 1 and not (C[K] < ca):
             # at the top of the range: where c still falls and the trial point halfway down
             # (the probe, C[K]) is no cheaper, τ_max is refine's answer, without x̄'s series
@@ -276,16 +282,16 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
 
 @kernel
 def _scratch(G_packed: NDArray, n: int) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray,
-                                                 NDArray, NDArray, NDArray, NDArray]:
+                                                 NDArray, NDArray, NDArray, NDArray, NDArray]:
     """`_basins`' scratch: series (G̃'s series copied, room for x̄'s), y_source, mats (zero
-    outside the structure, which is never written), flat, vec, terms, slopes, out, and U
-    (the grid's vectors u_g by component, zero in the rows the grid skips)."""
+    outside the structure, which is never written), flat, vec, terms, slopes, out, U (the
+    grid's vectors u_g by component, zero in the rows the grid skips) and found."""
     K, T1, m = G_packed.shape
     series = np.empty((K, T1, m + n))
     series[:, :, :m] = G_packed
     return (series, np.full(K, -1, dtype=np.int64), np.zeros((3, n, n)),
             np.empty((2, m + n)), np.zeros((11, n)), np.empty(T1), np.empty((3, n)),
-            np.empty(5), np.zeros((n, K)))
+            np.empty(5), np.zeros((n, K)), np.empty(K, dtype=np.int64))
 
 
 @kernel
@@ -329,8 +335,8 @@ def _each_pair(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, table: tuple,
     row and squares, z, diff, then `_scratch`'s)."""
     (taus, times, S, S_probe, phi_packed, k_packed, Ws, dG, hermite, V, As, Qs, cs, A, c, W0,
      below, rows, packed, cholesky) = table
-    (C, row, squares, z, diff, series, y_source, mats, flat, vec, terms, slopes, out,
-     U) = work
+    (C, row, squares, z, diff, series, y_source, mats, flat, vec, terms, slopes, out, U,
+     found) = work
     n = X0.shape[1]
     for k in range(i0.size):
         x0 = X0[i0[k]]
@@ -342,7 +348,7 @@ def _each_pair(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, table: tuple,
         _grid_costs(z, times, S, S_probe, rows, U, row, squares, C)
         _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, dG, hermite,
                 rows, packed, cholesky, series, y_source, i0[k], mats, flat, vec, terms,
-                slopes, out)
+                slopes, out, found)
         out_tau[k] = out[3]
         out_cost[k] = out[4]
         lower = False

@@ -97,8 +97,8 @@ def _each_pair(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, target_imag
     """`search_under`'s loop over its pairs: table, its arrays; work, its scratch."""
     (taus, times, phi_packed, k_packed, Ws, dG, hermite, V, As, Qs, cs, A, c, W0, below, rows,
      packed, cholesky) = table
-    (C, images, squares, z, diff, series, y_source, mats, flat, vec, terms, slopes, out,
-     U) = work
+    (C, images, squares, z, diff, series, y_source, mats, flat, vec, terms, slopes, out, U,
+     found) = work
     n = X0.shape[1]
     K = taus.size
     reach = 0.0
@@ -120,7 +120,7 @@ def _each_pair(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, target_imag
         _near_grid_costs(target_images, dst[k], images, taus, times, U, squares, C)
         _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, dG, hermite,
                 rows, packed, cholesky, series, y_source, src[k], mats, flat, vec, terms,
-                slopes, out)
+                slopes, out, found)
         out_tau[k] = out[3]
         out_cost[k] = out[4]
         lower = False

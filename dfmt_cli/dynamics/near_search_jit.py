@@ -37,8 +37,7 @@ def _near_grid_costs(target_images: NDArray, target: int, images: NDArray, taus:
 
     Each ‖u_g‖² is summed over the components in order, as a loop per τ_g would, but with the
     grid innermost, so the K sums advance together in vector instructions instead of each
-    waiting on its own chain of n additions: the same bits. squares (K,) is their scratch,
-    allocated by the caller (inlined there, the compiler then knows it aliases nothing).
+    waiting on its own chain of n additions: the same bits. squares (K,) is their scratch.
     """
     n, K = U.shape
     for g in range(K):
@@ -80,7 +79,7 @@ def search_under(X0: NDArray, X1: NDArray, src: NDArray, dst: NDArray, r: float,
     K = taus.size
     # the scratch, then every pair in a kernel that counts no references (jit.borrowing, as
     # global_search_jit.search_pairs): C, the source's images M_k x₀ + b_k by component (the
-    # probe's last), `_near_grid_costs`' sums (allocated here, they alias nothing), z, diff
+    # probe's last), `_near_grid_costs`' sums, z, diff
     work = (np.empty(K + 1), np.empty((n, K + 1)), np.empty(K), np.empty(n), np.empty(n),
             *_scratch(G_packed, n))
     table = (taus, times, phi_packed, k_packed, Ws, dG, hermite, V, As, Qs, cs, A, c, W0, below,

@@ -55,6 +55,29 @@ def test_every_point_is_in_exactly_one_leaf_and_the_tree_order_is_a_permutation(
         assert np.all(np.abs(block - mid[k]) <= half[k])
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(17, 600), D=st.sampled_from([1, 2, 4, 10]),
+       levels=st.sampled_from([2, 5, 1000]))
+def test_every_split_is_a_median_split_on_the_widest_coordinate(seed, m, D, levels):
+    """Each inner node's children hold its lower and upper halves along its box's widest
+    coordinate (what makes the boxes tight and the queries prune), ties included (few
+    coordinate values)."""
+    rng = np.random.default_rng(seed)
+    pts = rng.integers(0, levels, (m, D)).astype(float) * rng.uniform(0.5, 2.0, D)
+    nn = node_count(m)
+    perm, tp = np.empty(m, np.int64), np.empty((D, m))
+    mid, half = np.empty((nn, D)), np.empty((nn, D))
+    start, end, left = (np.empty(nn, np.int64) for _ in range(3))
+    build(pts, perm, tp, mid, half, start, end, left)
+    for k in np.flatnonzero(left >= 0):
+        lo, hi = pts[perm[start[k]:end[k]]], pts[perm[start[left[k]]:end[left[k]]]]
+        up = pts[perm[start[left[k] + 1]:end[left[k] + 1]]]
+        width = lo.max(axis=0) - lo.min(axis=0)
+        d = int(np.argmax(width))  # the first of the widest, as the build picks it
+        assert hi.shape[0] == lo.shape[0] // 2
+        assert hi[:, d].max() <= up[:, d].min()
+
+
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 10_000), m=st.integers(1, 400), dup=st.integers(1, 5))
 def test_duplicates_and_ties_on_the_boundary(seed, m, dup):

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..jit import borrowing, inlined, kernel
+from .grid_jit import grid_component
 from .hermite_jit import centre_derivatives, falling, hermite_start, top_slope
 from .refine_jit import refine
 from .sparsity import A_S, BELOW, GRID, PHI
@@ -37,14 +38,13 @@ from .sparsity import V as V_ROWS
 
 @inlined
 def _grid_costs(z: NDArray, times: NDArray, S: NDArray, S_probe: NDArray, rows: NDArray,
-                U: NDArray, row: NDArray, squares: NDArray, C: NDArray) -> None:
+                U: NDArray, row: NDArray, squares: NDArray, zeros: NDArray, C: NDArray) -> None:
     """C[g] = c(τ_g) = τ_g + Σ_i U[i, g]², U[i, g] = Σ_j z_j S_ij[g] (inf where G(τ_g) is
     singular; U's rows of zeros are not written) at the grid's K times, S's nonzero rows S_ij
     packed in the order visited (row i, then j: search_layout.layout); then C[K], at the probe
     (search_layout.with_probe; its column S_probe), where the grid's top is a basin
-    (`_top_is_a_basin`). A component's sums over the grid accumulate in row (K,) and the
-    squares in squares (K,), the caller's scratch, and U[i, :] is stored once: accumulated in
-    U and C themselves, each term was stored and loaded again (3 % of a bench-steering pair).
+    (`_top_is_a_basin`). Each component's sums are grid_jit's (row, squares and zeros (K,):
+    the caller's scratch).
     """
     n = rows.shape[1]
     K = times.size - 1
@@ -52,20 +52,8 @@ def _grid_costs(z: NDArray, times: NDArray, S: NDArray, S_probe: NDArray, rows: 
         squares[g] = times[g]
     e = 0
     for i in range(n):
-        if rows[GRID, i, 0] == 0:
-            continue  # a row of zeros adds nothing
-        zj = z[rows[GRID, i, 1]]
-        for g in range(K):  # the grid innermost: vector instructions over τ_g
-            row[g] = zj * S[e, g]
-        e += 1
-        for t in range(2, rows[GRID, i, 0] + 1):
-            zj = z[rows[GRID, i, t]]
-            for g in range(K):
-                row[g] += zj * S[e, g]
-            e += 1
-        for g in range(K):
-            U[i, g] = row[g] + 0.0  # as 0 + Σ: −0 becomes +0 (the numpy form's bits)
-            squares[g] += row[g] * row[g]
+        if rows[GRID, i, 0] > 0:  # a row of zeros adds nothing
+            e = grid_component(z, S, rows, i, e, row, zeros, U, squares)
     for g in range(K):  # NaN rows of a numerically singular G(τ_g); a select, which vectorises
         C[g] = squares[g] if squares[g] < math.inf else math.inf
     if _top_is_a_basin(C, K):
@@ -319,8 +307,8 @@ def search_pairs(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, taus: NDArr
     K = taus.size
     # the scratch, then every pair in a kernel that counts no references (jit.borrowing):
     # here, each pair's views X0[i0[k]], X1[i1[k]] would cost four atomic operations
-    work = (np.empty(K + 1), np.empty(K), np.empty(K), np.empty(2 * n + 1), np.empty(n),
-            *_scratch(G_packed, n))
+    work = (np.empty(K + 1), np.empty(K), np.empty(K), np.zeros(K), np.empty(2 * n + 1),
+            np.empty(n), *_scratch(G_packed, n))
     table = (taus, times, S, S_probe, phi_packed, k_packed, Ws, dG, hermite, V, As, Qs, cs, A,
              c, W0, below, rows, packed, cholesky)
     _each_pair(X0, X1, i0, i1, table, work, below_tail, reach_scale, floor,
@@ -332,11 +320,11 @@ def _each_pair(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, table: tuple,
                below_tail: float, reach_scale: float, floor: float, W0_ok: bool,
                out_tau: NDArray, out_cost: NDArray, out_lower: NDArray) -> None:
     """`search_pairs`' loop over its pairs: table, its arrays; work, its scratch (C, the grid's
-    row and squares, z, diff, then `_scratch`'s)."""
+    row, squares and zeros, z, diff, then `_scratch`'s)."""
     (taus, times, S, S_probe, phi_packed, k_packed, Ws, dG, hermite, V, As, Qs, cs, A, c, W0,
      below, rows, packed, cholesky) = table
-    (C, row, squares, z, diff, series, y_source, mats, flat, vec, terms, slopes, out, U,
-     found) = work
+    (C, row, squares, zeros, z, diff, series, y_source, mats, flat, vec, terms, slopes, out,
+     U, found) = work
     n = X0.shape[1]
     for k in range(i0.size):
         x0 = X0[i0[k]]
@@ -345,7 +333,7 @@ def _each_pair(X0: NDArray, X1: NDArray, i0: NDArray, i1: NDArray, table: tuple,
             z[j] = x1[j]
             z[n + j] = x0[j]
         z[2 * n] = 1.0
-        _grid_costs(z, times, S, S_probe, rows, U, row, squares, C)
+        _grid_costs(z, times, S, S_probe, rows, U, row, squares, zeros, C)
         _basins(C, U, taus, x0, x1, V, As, Qs, cs, phi_packed, k_packed, Ws, dG, hermite,
                 rows, packed, cholesky, series, y_source, i0[k], mats, flat, vec, terms,
                 slopes, out, found)

@@ -152,10 +152,12 @@ def query(tpoints: NDArray, perm: NDArray, mid: NDArray, half: NDArray, start: N
     (centres (Q, D)), each once; returns the new count (out must have room for all points;
     stack, scratch of depth + 2 entries).
 
-    Children are tested before they are pushed (a rejected node costs no stack round trip),
-    and a leaf point's balls are tried until one holds it: 8 % less time than pushing every
-    child and testing every point against every ball (the maze's Near search, N = 6000), for
-    the same points in the same order (right child first, a leaf's points in tree order)."""
+    Children are tested before they are pushed (a rejected node costs no stack round trip:
+    8 % less time than pushing every child, on the maze's Near search, N = 6000), and a leaf's
+    points are tested against every ball and appended without a branch (the hit added as 0
+    or 1: a branch on it mispredicted; 5 % less time than trying each point's balls until one
+    held it, and than carrying with each node the balls that meet it), for the same points in
+    the same order (right child first, a leaf's points in tree order)."""
     Q, D = centres.shape
     if not _near(mid, half, 0, centres, r2):
         return count

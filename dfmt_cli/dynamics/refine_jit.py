@@ -134,7 +134,9 @@ def _factor(mats: NDArray, vec: NDArray, cholesky: NDArray) -> bool:
     positive definite."""
     n = vec.shape[1]
     for i in range(n):
-        vec[7, i] = math.sqrt(mats[0, i, i])
+        vec[7, i] = mats[0, i, i]
+    for i in range(n):  # apart from the strided gather, so the roots run in vector instructions
+        vec[7, i] = math.sqrt(vec[7, i])
     for e in range(cholesky.shape[0]):
         i, j = cholesky[e, 0], cholesky[e, 1]
         acc = mats[0, i, j] / (vec[7, i] * vec[7, j])

@@ -181,22 +181,6 @@ def _beyond_the_best(taus: NDArray, a: int, best_cost: float) -> bool:
     return a > 0 and taus[a - 1] > best_cost
 
 
-@borrowing
-def _list_basins(C: NDArray, K: int, found: NDArray) -> int:
-    """The grid points a of C[:K] that are basins (C[a] finite and no greater than either
-    neighbour, beyond the ends +∞) into found[:count], in order; returns count. Without a
-    branch (a branch per grid point mispredicted where each pair's basin lies), and not
-    inlined: inside `_basins`, count and both arrays lived on the stack, the loop waiting on
-    count's store and load at every point."""
-    count = 0
-    for a in range(K):
-        c_lo = C[a - 1] if a > 0 else math.inf
-        c_hi = C[a + 1] if a < K - 1 else math.inf
-        found[count] = a
-        count += c_lo >= C[a] and c_hi >= C[a] and C[a] < math.inf
-    return count
-
-
 @inlined
 def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: NDArray,
             As: NDArray, Qs: NDArray, cs: NDArray, phi_packed: NDArray, k_packed: NDArray,
@@ -235,7 +219,12 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
             j = rows[A_S, i, t]
             acc += vec[9, j] * As[i, j]
         vec[10, i] = acc + cs[i]
-    count = _list_basins(C, K, found)
+    count = 0
+    for a in range(K):
+        c_lo = C[a - 1] if a > 0 else math.inf
+        c_hi = C[a + 1] if a < K - 1 else math.inf
+        found[count] = a
+        count += c_lo >= C[a] and c_hi >= C[a] and C[a] < math.inf
     best_tau = math.nan
     best_cost = math.inf
     for b in range(count):

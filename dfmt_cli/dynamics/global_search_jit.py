@@ -27,10 +27,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..jit import borrowing, inlined, kernel
-from .grid_jit import grid_component
+from .grid_jit import grid_component, taylor_row
 from .hermite_jit import centre_derivatives, falling, hermite_start, top_slope
 from .refine_jit import refine
-from .sparsity import A_S, BELOW, GRID, PHI
+from .sparsity import A_S, BELOW, GRID
 from .sparsity import W0 as W0_ROWS
 from .sparsity import A as A_ROWS
 from .sparsity import V as V_ROWS
@@ -202,7 +202,6 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
     """
     n = x0.size
     K = taus.size
-    T1 = series.shape[1]
     m = packed.shape[1]
     for i in range(n):  # staircase coordinates x̃ = Vᵀx and w = Ãx̃₁ + c̃, for every basin
         a0 = 0.0
@@ -245,15 +244,7 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
         if y_source[a] != source:
             e = 0
             for i in range(n):  # Y_p = Φ_p x̃₀ + k_p: the Taylor coefficients of x̄
-                for p in range(T1):
-                    terms[p] = 0.0
-                for t in range(1, rows[PHI, i, 0] + 1):
-                    xj = vec[8, rows[PHI, i, t]]
-                    for p in range(T1):
-                        terms[p] += xj * phi_packed[a, e, p]
-                    e += 1
-                for p in range(T1):
-                    series[a, p, m + i] = terms[p] + k_packed[a, i, p]
+                e = taylor_row(phi_packed, k_packed, vec, rows, a, i, e, terms, series, m)
             y_source[a] = source
         d1, d2 = centre_derivatives(Ws, dG, U, a, series, Qs, rows, vec, slopes)
         start = math.nan

@@ -197,8 +197,10 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
     vec[8], vec[9], vec[10]: x̃₀, x̃₁ and w; vec[:8] and the rest of the scratch: `refine`'s.
     c′ and c″ at each basin's grid point come from the grid's U and the whitening Ws, and an
     interior basin starts at the minimum of its Hermite polynomial (hermite_jit; slopes is its
-    scratch). found (K,): the basins' grid points, listed first without a branch (a branch per
-    grid point on the costs mispredicted where each pair's basin lies).
+    scratch). found (K,): the basins' grid points, all listed before any is refined (refining
+    inside the scan mispredicted where each pair's basin lies), with a branch taken at a basin
+    only: listed without one, the count stayed on the stack in this large loop, and each
+    point waited on its store and load (1.5–3 % slower).
     """
     n = x0.size
     K = taus.size
@@ -222,8 +224,9 @@ def _basins(C: NDArray, U: NDArray, taus: NDArray, x0: NDArray, x1: NDArray, V: 
     for a in range(K):
         c_lo = C[a - 1] if a > 0 else math.inf
         c_hi = C[a + 1] if a < K - 1 else math.inf
-        found[count] = a
-        count += c_lo >= C[a] and c_hi >= C[a] and C[a] < math.inf
+        if c_lo >= C[a] and c_hi >= C[a] and C[a] < math.inf:
+            found[count] = a
+            count += 1
     best_tau = math.nan
     best_cost = math.inf
     for b in range(count):

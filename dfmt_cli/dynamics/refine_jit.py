@@ -37,8 +37,8 @@ def _evaluate(tau_a: float, delta: float, a: int, series: NDArray, Qs: NDArray,
     coordinates. Only the structure's nonzeros are visited (sparsity.py: the same bits as the
     dense algorithm). Scratch, never allocated here (an allocation per evaluation would cost
     as much as the arithmetic), nor sliced (numba counts references to a view): mats (3, n, n)
-    holds G̃, G̃′ and L, zero outside the structure; flat (2, m+n) the series' sums, of
-    values and of derivatives; vec (11, n) the vectors.
+    holds G̃ (its lower triangle), G̃′ and L, zero outside the structure; flat (2, m+n) the
+    series' sums, of values and of derivatives; vec (11, n) the vectors.
     """
     T1 = series.shape[1]
     width = series.shape[2]
@@ -62,9 +62,9 @@ def _evaluate(tau_a: float, delta: float, a: int, series: NDArray, Qs: NDArray,
             for q in range(width):
                 flat[0, q] += power * series[a, p, q]
             power *= delta
-    for q in range(m):
+    for q in range(m):  # G̃'s lower triangle (all `_factor` reads), G̃′ whole
         i, j = packed[0, q], packed[1, q]
-        mats[0, i, j] = mats[0, j, i] = flat[0, q]
+        mats[0, i, j] = flat[0, q]
         mats[1, i, j] = mats[1, j, i] = flat[1, q]
     if not _factor(mats, vec, cholesky):
         out[0] = out[1] = out[2] = math.nan

@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from . import clock
+from .blas_threads import one_blas_thread
 
 PACKAGE = Path(__file__).resolve().parent
 # environment variables that act when modules are imported (the server's were read then):
@@ -51,7 +52,9 @@ FORWARDED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
 MAX_MESSAGE = 1 << 20  # bytes: a request is an argv and an environment
 _REPLY_TIMEOUT = 30.0  # seconds for a server to fork and answer (it does in milliseconds)
 _HEADER = struct.Struct("!I")
-# the environment as the user gave it: dfmt sets variables of its own later (pages.py, jit.py)
+one_blas_thread()  # before anything imports numpy, here and in the processes started from here
+# the environment as the user gave it (with that default): dfmt sets variables of its own
+# later (pages.py, jit.py)
 ENVIRONMENT = dict(os.environ)
 
 

@@ -11,7 +11,7 @@ PACKAGE = Path("dfmt_cli")
 # lowest first; a module may import from its own layer and the ones before it
 LAYERS = [
     {"errors", "values", "files", "limits", "progress", "version", "crash", "threads",
-     "clock", "provenance", "verify", "jit", "compiling", "pages"},
+     "clock", "provenance", "verify", "jit", "compiling", "pages", "blas_threads"},
     {"dynamics"},
     {"world"},
     {"planning"},

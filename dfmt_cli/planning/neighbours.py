@@ -184,10 +184,9 @@ def near_forward_blocks(system: System, sources: NDArray, targets: NDArray, r: f
         WPhi, Wk, reach = by_sub_centre(WPhi, Wk, reach)
 
         def search(block: tuple[int, int]) -> tuple[NDArray, NDArray]:
-            mark = np.zeros(targets.shape[0], dtype=np.int64)
             return candidates(sources, order, *block, A, c, first, WPhi, Wk, base, reach, tail,
                               SLACK, forest.tpoints, forest.perm, forest.mid, forest.half,
-                              forest.start, forest.end, forest.left, same_set, mark)
+                              forest.start, forest.end, forest.left, same_set)
 
     exact = ExactCosts.prepare(system, sources, targets, r, connection, tau)
 

@@ -125,7 +125,7 @@ def candidates(sources: NDArray, order: NDArray, first: int, stop: int, A: NDArr
                sub_first: NDArray, WPhi: NDArray, Wk: NDArray, base: NDArray, reach: NDArray,
                reach_tail: NDArray, slack: float, tpoints: NDArray, perm: NDArray,
                mid: NDArray, half: NDArray, start: NDArray, end: NDArray, left: NDArray,
-               exclude_self: bool, mark: NDArray) -> tuple[NDArray, NDArray]:
+               exclude_self: bool) -> tuple[NDArray, NDArray]:
     """Candidate pairs (i, t) for the sources i = order[first] … order[stop−1], in that order,
     each source's targets sorted (order: a spatial order, so consecutive queries meet the same
     tree nodes in the cache).
@@ -134,34 +134,32 @@ def candidates(sources: NDArray, order: NDArray, first: int, stop: int, A: NDArr
     W_b e^{Am_q} and Wk = W_b k(m_q), the terms reach = h^{p+1}/(p+1)! W_b e^{Am_q} A^p of the
     free-motion bound (all three with the sub-centres innermost: `by_sub_centre`) and its
     remainder coefficient reach_tail; base (J,) = √(r − a); the forest holds the targets in
-    each slice's whitened coordinates. mark (targets,) scratch, zeros (or tags of sources
-    outside this block).
+    each slice's whitened coordinates.
+
+    Every source's balls first, then one slice's tree for all the block's sources before the
+    next tree: source by source, each source went through all J trees (64 MB at N = 10⁵ on
+    the maze), and the trees left the cache between sources. A hit is kept when its source
+    has not met its target before (a bit per source and target), so the block holds no more
+    than its candidates; each source's are then gathered in the order of the slices and
+    sorted: the same pairs in the same order.
     """
     J = base.size
     n = WPhi.shape[0]
     S = sub_first[J]
     m = perm.shape[1]
+    count_sources = stop - first
     slice_of = np.empty(S, dtype=np.int64)
     for j in range(J):
         for s in range(sub_first[j], sub_first[j + 1]):
             slice_of[s] = j
-    r2 = np.empty(S)
-    centres = np.empty((S, n))
+    r2 = np.empty((count_sources, S))
+    centres = np.empty((count_sources, S, n))
     acc = np.empty(S)
     vv = np.empty(S)
     radius = np.empty(S)
-    out_src = np.empty(1024, dtype=np.int64)
-    out_dst = np.empty(1024, dtype=np.int64)
-    count = 0
-    found = np.empty(2 * m, dtype=np.int64)  # this source's hits so far, then one query's
     z = np.empty(n)
-    stack = np.empty(256, dtype=np.int64)
-    digit, passes = _digits(m)
-    sorting = np.empty(2 * m, dtype=np.int64)
-    hist = np.empty(1 << digit, dtype=np.int64)
-    for k_ in range(first, stop):
-        i = order[k_]
-        x = sources[i]
+    for b in range(count_sources):
+        x = sources[order[first + b]]
         zz = 0.0
         for r_ in range(n):  # x̄'(0) = A x + c
             dot = 0.0
@@ -169,20 +167,43 @@ def candidates(sources: NDArray, order: NDArray, first: int, stop: int, A: NDArr
                 dot += A[r_, k] * x[k]
             z[r_] = dot + c[r_]
             zz += z[r_] * z[r_]
-        _balls(x, z, zz, WPhi, Wk, base, reach, reach_tail, slice_of, slack, centres, r2, acc,
-               vv, radius)
-        tag = i + 1
+        _balls(x, z, zz, WPhi, Wk, base, reach, reach_tail, slice_of, slack, centres[b], r2[b],
+               acc, vv, radius)
+    hits = np.empty(max(4 * m, 1024), dtype=np.int64)
+    segment = np.empty((J, count_sources + 1), dtype=np.int64)  # new hits of (slice, source)
+    met = np.zeros((count_sources, (m + 63) // 64), dtype=np.int64)  # bit t: source met t
+    total = 0
+    stack = np.empty(256, dtype=np.int64)
+    for j in range(J):  # the slice's balls, one per sub-centre, in one traversal a source
+        lo, hi = sub_first[j], sub_first[j + 1]
+        for b in range(count_sources):
+            segment[j, b] = total
+            hits = _grow(hits, total + m)
+            got = query(tpoints[j], perm[j], mid[j], half[j], start, end, left,
+                        centres[b, lo:hi], r2[b, lo:hi], stack, hits, total)
+            i = order[first + b]
+            for h in range(total, got):  # the first hit of each target, compacted in place
+                t = hits[h]
+                bit = 1 << (t & 63)
+                if not (met[b, t >> 6] & bit) and not (exclude_self and t == i):
+                    met[b, t >> 6] |= bit
+                    hits[total] = t
+                    total += 1
+        segment[j, count_sources] = total
+    out_src = np.empty(1024, dtype=np.int64)
+    out_dst = np.empty(1024, dtype=np.int64)
+    count = 0
+    found = np.empty(m, dtype=np.int64)  # a source's targets, each once
+    digit, passes = _digits(m)
+    sorting = np.empty(m, dtype=np.int64)
+    hist = np.empty(1 << digit, dtype=np.int64)
+    for b in range(count_sources):
+        i = order[first + b]
         nc = 0
-        for j in range(J):  # the slice's balls, one per sub-centre, in one traversal
-            lo, hi = sub_first[j], sub_first[j + 1]
-            hits = query(tpoints[j], perm[j], mid[j], half[j], start, end, left,
-                         centres[lo:hi], r2[lo:hi], stack, found, nc)
-            for h in range(nc, hits):  # keep the first hit of each target
-                t = found[h]
-                if mark[t] != tag and not (exclude_self and t == i):
-                    mark[t] = tag
-                    found[nc] = t
-                    nc += 1
+        for j in range(J):
+            for h in range(segment[j, b], segment[j, b + 1]):
+                found[nc] = hits[h]
+                nc += 1
         ordered = sorted_indices(found, nc, sorting, hist, digit, passes)
         out_src = _grow(out_src, count + nc)
         out_dst = _grow(out_dst, count + nc)

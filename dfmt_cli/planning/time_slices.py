@@ -120,8 +120,7 @@ def _bottom(system: System, r: float, bottom: float, sources: NDArray,
                             np.ascontiguousarray(system.A),
                             np.ascontiguousarray(system.c), first, WPhi, Wk, base, reach,
                             tail, SLACK, forest.tpoints, forest.perm, forest.mid, forest.half,
-                            forest.start, forest.end, forest.left, False,
-                            np.zeros(targets.shape[0], dtype=np.int64))
+                            forest.start, forest.end, forest.left, False)
         if src.size <= _BOTTOM_HITS * sample.shape[0]:
             break
         bottom /= 2.0

@@ -1,9 +1,13 @@
-"""Shared test helpers: systems that exercise different parts of the steering math, and the
+"""Shared test helpers: systems that exercise different parts of the steering math, the
 independent Van Loan reference (dfmt_cli.dynamics.reference, which the planner never uses), in
 float64 and in 60-digit arithmetic (mpmath) for pairs whose Gramian float64 cannot invert
-accurately."""
+accurately, and a fresh interpreter for settings read at import."""
 
 from __future__ import annotations
+
+import os
+import subprocess
+import sys
 
 import mpmath
 import numpy as np
@@ -75,3 +79,11 @@ def precise_van_loan_cost(system: System, x0: np.ndarray, x1: np.ndarray, tau: f
 
 __all__ = ["SYSTEMS", "precise_van_loan_cost", "random_controllable", "unstable_system",
            "van_loan", "van_loan_cost"]
+
+
+def fresh_interpreter(code: str, unset: str, **env: str) -> list[str]:
+    """What `code` prints, run by a fresh interpreter whose environment lacks `unset` and has
+    `env` (for settings read when a module is imported), split into words."""
+    clean = {k: v for k, v in os.environ.items() if k != unset}
+    return subprocess.run([sys.executable, "-c", code], env={**clean, **env},
+                          capture_output=True, text=True, check=True).stdout.split()

@@ -4,9 +4,7 @@ its time from them. A user's own OPENBLAS_NUM_THREADS is kept."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
+from .helpers import fresh_interpreter
 
 # the console script's first import, then numpy and a product large enough for OpenBLAS to
 # split over threads; reports the variable a worker would inherit and this process's threads
@@ -21,10 +19,7 @@ print(os.environ.get("OPENBLAS_NUM_THREADS"), len(os.listdir("/proc/self/task"))
 
 
 def probe(**env: str) -> list[str]:
-    clean = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
-    out = subprocess.run([sys.executable, "-c", _PROBE], env={**clean, **env},
-                         capture_output=True, text=True, check=True).stdout
-    return out.split()[-2:]
+    return fresh_interpreter(_PROBE, "OPENBLAS_NUM_THREADS", **env)[-2:]
 
 
 def test_the_command_runs_one_blas_thread_and_its_workers_inherit_it():

@@ -3,11 +3,9 @@ starts (pages.py), and leaves it alone when the user set NUMPY_MADVISE_HUGEPAGE.
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-
 import pytest
+
+from .helpers import fresh_interpreter
 
 # runs the command line's entry point in a fresh interpreter and reports numpy's setting before
 # and after it, and the variable a worker process would inherit
@@ -27,10 +25,7 @@ print(before, _get_madvise_hugepage(), os.environ.get("NUMPY_MADVISE_HUGEPAGE"))
 
 
 def probe(**env: str) -> list[str]:
-    clean = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
-    out = subprocess.run([sys.executable, "-c", _PROBE], env={**clean, **env},
-                         capture_output=True, text=True, check=True).stdout
-    return out.split()[-3:]
+    return fresh_interpreter(_PROBE, "NUMPY_MADVISE_HUGEPAGE", **env)[-3:]
 
 
 def test_the_command_line_turns_the_advice_off_for_itself_and_its_workers():

@@ -74,9 +74,10 @@ def taylor_row(phi_packed: NDArray, k_packed: NDArray, vec: NDArray, rows: NDArr
                i: int, e: int, terms: NDArray, series: NDArray, m: int) -> int:
     """Row i of x̄'s Taylor coefficients at grid point a (global_search_jit._basins):
     series[a, p, m + i] = Σ_t x̃₀[j_t] Φ_p[i, j_t] + k_p[i] over row i's structural nonzeros
-    (phi_packed[a, e + t − 1], x̃₀ = vec[8]); returns e + T. A row of up to four nonzeros (every
-    row of the shipped systems) is summed in one pass, from 0.0 and in the order of t, as the
-    loop per nonzero that longer rows still take (terms (T+1,): its scratch): the same bits."""
+    (phi_packed[a, e + t − 1], x̃₀ = vec[8]); returns e + T, T ≥ 1 (Φ(τ_a) is invertible: no
+    row is zero). A row of up to four nonzeros (every row of the shipped systems) is summed in
+    one pass, from 0.0 and in the order of t, as the loop per nonzero that longer rows still
+    take (terms (T+1,): its scratch): the same bits."""
     T1 = terms.size
     T = rows[PHI, i, 0]
     if T > 4:
@@ -89,10 +90,6 @@ def taylor_row(phi_packed: NDArray, k_packed: NDArray, vec: NDArray, rows: NDArr
             e += 1
         for p in range(T1):
             series[a, p, m + i] = terms[p] + k_packed[a, i, p]
-        return e
-    if T == 0:
-        for p in range(T1):
-            series[a, p, m + i] = 0.0 + k_packed[a, i, p]
         return e
     xa = vec[8, rows[PHI, i, 1]]
     if T == 1:

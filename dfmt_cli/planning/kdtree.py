@@ -97,14 +97,18 @@ def build(points: NDArray, perm: NDArray, tpoints: NDArray, mid: NDArray, half: 
         top -= 1
         node, first, stop = stack[top, 0], stack[top, 1], stack[top, 2]
         start[node], end[node] = first, stop
+        # a point's row at a time, every coordinate's bounds beside each other: D independent
+        # min/max chains that vectorise, where a coordinate at a time waited on each min
+        lo[:] = math.inf
+        hi[:] = -math.inf
+        for i in range(first, stop):
+            row = perm[i]
+            for d in range(D):
+                v = points[row, d]
+                lo[d] = min(lo[d], v)
+                hi[d] = max(hi[d], v)
         for d in range(D):
-            a = math.inf
-            b = -math.inf
-            for i in range(first, stop):
-                v = points[perm[i], d]
-                a = min(a, v)
-                b = max(b, v)
-            lo[d], hi[d] = a, b
+            a, b = lo[d], hi[d]
             mid[node, d] = 0.5 * (a + b)
             # rounded up, so the box always holds its points
             half[node, d] = max(b - mid[node, d], mid[node, d] - a)

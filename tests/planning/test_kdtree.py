@@ -50,9 +50,12 @@ def test_every_point_is_in_exactly_one_leaf_and_the_tree_order_is_a_permutation(
     leaves = np.flatnonzero(left < 0)
     covered = np.concatenate([np.arange(start[k], end[k]) for k in leaves])
     assert np.array_equal(np.sort(covered), np.arange(m))
-    for k in range(nn):  # every node's box holds its points
+    for k in range(nn):  # every node's box holds its points, and is their bounding box
         block = tp[:, start[k]:end[k]].T
         assert np.all(np.abs(block - mid[k]) <= half[k])
+        a, b = block.min(axis=0), block.max(axis=0)
+        assert np.array_equal(mid[k], 0.5 * (a + b))
+        assert np.array_equal(half[k], np.maximum(b - mid[k], mid[k] - a))
 
 
 @settings(max_examples=60, deadline=None)

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -120,20 +121,35 @@ def _ellipsoid_scale(system: System, N: int, free_volume: float, count: float,
                      r_max: float) -> float:
     """An r (≤ r_max) within 5 % above the one at which `_ellipsoid_count` reaches `count`: the
     scale of the fixed-τ bound's grid of τ (steps of 1.4×), so a factor of 2 brackets it and
-    one batched grid narrows it."""
+    a grid of 17 within the bracket narrows it: its first point that reaches the count."""
     def reaches(r: float) -> bool:
         return bool(_ellipsoid_count(system, r, N, free_volume)[0] >= count)
 
     lo = hi = 1.0
-    if reaches(hi):
+    top = reaches(hi)  # whether hi reaches the count
+    if top:
         while lo > 1e-9 and reaches(lo):
             hi, lo = lo, lo / 2.0
     else:
-        while hi < r_max and not reaches(hi):
+        while hi < r_max and not top:
             lo, hi = hi, min(2.0 * hi, r_max)
-    grid = np.geomspace(lo, hi, 17)
-    reached = np.flatnonzero(_ellipsoid_count(system, grid, N, free_volume) >= count)
-    return float(grid[reached[0]]) if reached.size else hi
+            top = reaches(hi)
+    grid = np.geomspace(lo, hi, 17)  # its ends are lo and hi exactly
+    return float(grid[_first_reaching(reaches, grid)]) if top else hi
+
+
+def _first_reaching(reaches: Callable[[float], bool], grid: NDArray) -> int:
+    """The first index of an increasing grid whose point reaches the count, its last one
+    reaching: by bisection, as the count increases with r (each of its terms, r(1 − s) and
+    det G(rs), does), 5 evaluations of 49 Gramians where the whole grid took 17."""
+    below, above = -1, grid.size - 1  # reaches(grid[above]); not known at below
+    while above - below > 1:
+        middle = (below + above) // 2
+        if reaches(float(grid[middle])):
+            above = middle
+        else:
+            below = middle
+    return above
 
 
 def _fixed_tau_bound(system: System, points: NDArray, pick: NDArray, rank: int,

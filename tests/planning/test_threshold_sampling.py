@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dfmt_cli import System, presets
 from dfmt_cli.formats.problem_yaml import load_problem
@@ -181,3 +183,23 @@ def test_the_ellipsoid_scale_is_within_five_percent_above_the_ellipsoid_count_cr
     assert r <= r_max
     assert _ellipsoid_count(system, [r], 2000, 3.7)[0] >= count
     assert _ellipsoid_count(system, [r / 1.05], 2000, 3.7)[0] < count
+
+
+@settings(max_examples=200, deadline=None)
+@given(lo=st.floats(1e-9, 1e3), crossing=st.floats(0.0, 1.0))
+def test_the_bisection_finds_the_first_grid_point_a_linear_scan_finds(lo, crossing):
+    """On the ellipsoid scale's grid of 17 (hi reaching the count), `_first_reaching` returns
+    the scan's first reaching point for any count that increases with r, in at most 5
+    evaluations; the linear scan is the oracle."""
+    from dfmt_cli.planning.threshold import _first_reaching
+
+    grid = np.geomspace(lo, 2 * lo, 17)
+    threshold = lo * 2.0 ** crossing  # reaches(r) ⟺ r ≥ threshold: increasing, hi reaches
+    asked: list[float] = []
+
+    def reaches(r: float) -> bool:
+        asked.append(r)
+        return r >= threshold
+
+    assert _first_reaching(reaches, grid) == np.flatnonzero(grid >= threshold)[0]
+    assert len(asked) <= 5

@@ -111,18 +111,24 @@ def initial_costates_compiled(system: System, conns: Connections) -> NDArray:
     for the collision checker's many small batches."""
     from .costates_jit import initial_costates as kernel
 
+    out = np.empty((len(conns), system.n))
+    kernel(np.ascontiguousarray(conns.x0, dtype=float),
+           np.ascontiguousarray(conns.x1, dtype=float),
+           np.ascontiguousarray(conns.tau, dtype=float), *_costate_arguments(system), out)
+    return out
+
+
+@lru_cache(maxsize=64)
+def _costate_arguments(system: System) -> tuple:
+    """The costates kernel's arguments that depend on the system alone (once per system, not
+    per batch of the collision checker's lazy checks)."""
     Phi_p, k_p, G_p, theta = series_at_zero(system)
     n = system.n
-    out = np.empty((len(conns), n))
     # index loops over the nonzeros beat dense loops only for larger, sparser systems (the
     # quadrotor: 4.4 against 7.8 µs a connection; 4-state systems are slower with them)
     pattern = costate_pattern(system)
-    kernel(np.ascontiguousarray(conns.x0, dtype=float),
-           np.ascontiguousarray(conns.x1, dtype=float),
-           np.ascontiguousarray(conns.tau, dtype=float),
-           np.ascontiguousarray(system.staircase.V), Phi_p, k_p, G_p, float(system.A_norm),
-           float(theta), pattern, bool(n >= 8 and pattern[:, :, 0].sum() <= 2 * n * n), out)
-    return out
+    return (np.ascontiguousarray(system.staircase.V), Phi_p, k_p, G_p, float(system.A_norm),
+            float(theta), pattern, bool(n >= 8 and pattern[:, :, 0].sum() <= 2 * n * n))
 
 
 @lru_cache(maxsize=64)

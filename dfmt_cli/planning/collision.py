@@ -142,33 +142,47 @@ class CollisionChecker:
 
         t0 = time.perf_counter()
         P = len(conns)
-        free = np.ones(P, dtype=np.bool_)
+        free = np.ones(0, dtype=np.bool_)
         if P:
             lam0 = initial_costates_compiled(self.system, conns)
-            todo = np.flatnonzero(self.control_verdicts(lam0, conns.tau))
-            free[:] = False
-            k = todo.size
+            x0, tau = conns.x0, conns.tau
+            todo = None  # without control bounds every edge goes on to its rollout
+            if self.controls is not None:
+                todo = np.flatnonzero(self.control_verdicts(lam0, tau))
+                x0, lam0, tau = x0[todo], lam0[todo], tau[todo]
+            k = tau.size
             steps = np.empty(k, dtype=np.int64)
             verdict = np.ones(k, dtype=np.bool_)
-            H, taylor = _hamiltonian(self.system)
-            n = self.system.n
+            before, after = self._rollout_arguments
             segments, settled = check_edges(
-                np.ascontiguousarray(conns.x0[todo], dtype=float),
-                np.ascontiguousarray(lam0[todo]),
-                np.ascontiguousarray(conns.tau[todo], dtype=float),
-                taylor if taylor is not None else np.zeros((0, 2 * n + 1)), H,
-                taylor is not None, self._position_indices, self.bounds.lower,
-                self.bounds.upper, float(self.resolution), _INITIAL_STEPS,
-                _MAX_REFINEMENTS, *self.workspace.obstacle_set.compiled.arrays(), verdict,
-                steps)
+                np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(lam0),
+                np.ascontiguousarray(tau, dtype=float), *before, float(self.resolution),
+                *after, verdict, steps)
             if not settled:
                 raise RuntimeError("collision sampling did not reach the resolution")
-            free[todo] = verdict
+            free = verdict
+            if todo is not None:
+                free = np.zeros(P, dtype=np.bool_)
+                free[todo] = verdict
             self.stats.segments_checked += int(segments)
             self.stats.collision_rejected += int(k - np.count_nonzero(verdict))
         self.stats.edges_checked += P
         self.stats.seconds += time.perf_counter() - t0
         return free
+
+    @cached_property
+    def _rollout_arguments(self) -> tuple[tuple, tuple]:
+        """check_edges' arguments that are the same for every batch, before and after the
+        resolution: the Hamiltonian, its Taylor rows, the positions and state bounds, then the
+        sampling's limits and the obstacles. The maze's lazy checks come some 50 edges at a
+        time, and gathering these again for each batch took about a third of its Python."""
+        H, taylor = _hamiltonian(self.system)
+        n = self.system.n
+        return ((taylor if taylor is not None else np.zeros((0, 2 * n + 1)), H,
+                 taylor is not None, self._position_indices, self.bounds.lower,
+                 self.bounds.upper),
+                (_INITIAL_STEPS, _MAX_REFINEMENTS,
+                 *self.workspace.obstacle_set.compiled.arrays()))
 
     def control_verdicts(self, lam0: NDArray, tau: NDArray) -> NDArray:
         """Whether each edge's optimal control stays within the control bounds on [0, τ]

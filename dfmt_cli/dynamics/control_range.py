@@ -15,7 +15,7 @@ min u_j ≥ lower_j and max u_j ≤ upper_j over [0, τ]. Two methods, by A:
   integrator: u is affine in t) needs the ends only; degree 2 the vertex; degree 3 (the
   quadrotor's torques) the quadratic formula; higher degrees every root of u_j′ (np.roots; the
   real part of a complex root is only one more candidate time, so nothing is lost). The
-  compiled kernel (planning/collision_jit.py) instead isolates the roots of each derivative on
+  compiled kernel (planning/control_jit.py) instead isolates the roots of each derivative on
   the monotone pieces between the roots of the next one, by bisection. A root's error δ
   changes the value there by O(δ²): the extremes are exact to rounding.
 - **Any other A.** u_j at S + 1 equally spaced times t_i = i·h, and on each step the chord

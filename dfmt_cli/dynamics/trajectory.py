@@ -114,12 +114,12 @@ def initial_costates_compiled(system: System, conns: Connections) -> NDArray:
     out = np.empty((len(conns), system.n))
     kernel(np.ascontiguousarray(conns.x0, dtype=float),
            np.ascontiguousarray(conns.x1, dtype=float),
-           np.ascontiguousarray(conns.tau, dtype=float), *_costate_arguments(system), out)
+           np.ascontiguousarray(conns.tau, dtype=float), *costate_arguments(system), out)
     return out
 
 
 @lru_cache(maxsize=64)
-def _costate_arguments(system: System) -> tuple:
+def costate_arguments(system: System) -> tuple:
     """The costates kernel's arguments that depend on the system alone (once per system, not
     per batch of the collision checker's lazy checks)."""
     Phi_p, k_p, G_p, theta = series_at_zero(system)

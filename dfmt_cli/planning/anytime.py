@@ -304,7 +304,7 @@ class _Run:
         from ..dynamics.trajectory import Trajectory
         from .solver import (
             VERIFY_FACTOR,
-            edge_connections,
+            lazy_checks,
             recheck_segments,
             start_blocked,
             verify,
@@ -312,8 +312,7 @@ class _Run:
 
         problem, cfg, checker = self.problem, self.problem.planner, self.checker
         full = roadmap if full is None else full
-        carried = self.growing.check_with_verdicts(
-            lambda edges: checker.edges_free(edge_connections(full, edges)))
+        carried = self.growing.check_with_verdicts(lazy_checks(checker, full))
         check = carried if keep is None else (lambda edges: carried(keep[edges]))
         checked, seconds = checker.stats.edges_checked, checker.stats.seconds
         self.progress(f"batch {k + 1}: searching ({variant_label(cfg.algorithm, cfg.connection)}"

@@ -34,6 +34,7 @@ from ..dynamics.steering import Connections
 from ..dynamics.system import System
 from ..dynamics.trajectory import (
     _hamiltonian,
+    costate_arguments,
     initial_costates,
     initial_costates_compiled,
     rollout,
@@ -150,25 +151,54 @@ class CollisionChecker:
             if self.controls is not None:
                 todo = np.flatnonzero(self.control_verdicts(lam0, tau))
                 x0, lam0, tau = x0[todo], lam0[todo], tau[todo]
-            k = tau.size
-            steps = np.empty(k, dtype=np.int64)
-            verdict = np.ones(k, dtype=np.bool_)
+            steps = np.empty(tau.size, dtype=np.int64)
+            verdict = np.ones(tau.size, dtype=np.bool_)
             before, after = self._rollout_arguments
             segments, settled = check_edges(
                 np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(lam0),
                 np.ascontiguousarray(tau, dtype=float), *before, float(self.resolution),
                 *after, verdict, steps)
-            if not settled:
-                raise RuntimeError("collision sampling did not reach the resolution")
+            self._tally(verdict, segments, settled)
             free = verdict
             if todo is not None:
                 free = np.zeros(P, dtype=np.bool_)
                 free[todo] = verdict
-            self.stats.segments_checked += int(segments)
-            self.stats.collision_rejected += int(k - np.count_nonzero(verdict))
         self.stats.edges_checked += P
         self.stats.seconds += time.perf_counter() - t0
         return free
+
+    def graph_edges_free(self, states: NDArray, src: NDArray, dst: NDArray, tau: NDArray,
+                         cost: NDArray, edges: NDArray) -> NDArray:
+        """`edges_free` for the edges `edges` of a graph whose edge e is the connection
+        states[src[e]] → states[dst[e]] arriving at tau[e] with cost cost[e]: the planners'
+        lazy checks. Without control bounds their states are gathered, their λ(0) computed
+        and their rollouts checked in one compiled call (a batch is some 50 edges)."""
+        if self.controls is not None:
+            return self.edges_free(Connections(states[src[edges]], states[dst[edges]],
+                                               tau[edges], cost[edges]))
+        from .collision_jit import check_graph_edges
+
+        t0 = time.perf_counter()
+        P = edges.size
+        free = np.ones(P, dtype=np.bool_)
+        steps = np.empty(P, dtype=np.int64)
+        before, after = self._rollout_arguments
+        segments, settled = check_graph_edges(
+            np.ascontiguousarray(states, dtype=float), np.ascontiguousarray(src),
+            np.ascontiguousarray(dst), np.ascontiguousarray(tau, dtype=float),
+            np.ascontiguousarray(edges, dtype=np.int64), *costate_arguments(self.system),
+            *before, float(self.resolution), *after, free, steps)
+        self._tally(free, segments, settled)
+        self.stats.edges_checked += P
+        self.stats.seconds += time.perf_counter() - t0
+        return free
+
+    def _tally(self, verdicts: NDArray, segments: int, settled: bool) -> None:
+        """Count a batch's rollouts (after check_edges); an unsettled one is a bug."""
+        if not settled:
+            raise RuntimeError("collision sampling did not reach the resolution")
+        self.stats.segments_checked += int(segments)
+        self.stats.collision_rejected += int(verdicts.size - np.count_nonzero(verdicts))
 
     @cached_property
     def _rollout_arguments(self) -> tuple[tuple, tuple]:
@@ -190,7 +220,7 @@ class CollisionChecker:
         P = tau.size
         if self.controls is None:
             return np.ones(P, dtype=np.bool_)
-        from .collision_jit import control_ranges
+        from .control_jit import control_ranges
 
         s = self.system
         poly = control_range.control_polynomial(s)
@@ -213,7 +243,7 @@ class CollisionChecker:
         s = self.system
         if control_range.control_polynomial(s) is not None:
             return control_range.control_range(s, lam0, tau)
-        from .collision_jit import sampled_ranges
+        from .control_jit import sampled_ranges
 
         tau = np.ascontiguousarray(np.atleast_1d(tau), dtype=float)
         steps = control_range.initial_steps(s.A_norm, tau) * 4 ** control_range.REFINEMENTS

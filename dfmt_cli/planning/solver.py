@@ -8,6 +8,7 @@ returned path, re-verified at a finer resolution.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -211,6 +212,13 @@ def edge_connections(roadmap: Roadmap, edges: NDArray) -> Connections:
                        g.tau[edges], g.cost[edges])
 
 
+def lazy_checks(checker: CollisionChecker, roadmap: Roadmap) -> Callable[[NDArray], NDArray]:
+    """CollisionFree for the roadmap's edge ids (Algorithm 1, line 9), as the planners ask."""
+    g = roadmap.graph
+    return lambda edges: checker.graph_edges_free(roadmap.nodes, g.src, g.indices, g.tau,
+                                                  g.cost, edges)
+
+
 def solve(problem: Problem, *, roadmap: Roadmap | None = None,
           cache: NeighbourCache | None = None, progress: Progress = silent,
           max_memory: int | None = None) -> SolveResult:
@@ -269,15 +277,12 @@ def solve(problem: Problem, *, roadmap: Roadmap | None = None,
     checker = CollisionChecker(problem.system, problem.bounds, problem.workspace,
                                problem.collision_resolution, controls=problem.control_bounds)
 
-    def check(edges: NDArray) -> NDArray:
-        return checker.edges_free(edge_connections(roadmap, edges))
-
     goal = problem.goal.contains(nodes)
     progress(f"searching ({variant_label(config.algorithm, config.connection)}, "
              f"{roadmap.graph.num_edges:,} edges)")
     t0 = time.perf_counter()
     _, planner, reads = PLANNERS[config.algorithm]
-    plan = planner(roadmap.graph, roadmap.start, goal, check,
+    plan = planner(roadmap.graph, roadmap.start, goal, lazy_checks(checker, roadmap),
                    **{name: getattr(config, name) for name in reads})
     elapsed = time.perf_counter() - t0
     if not plan.solved and plan.tree_size <= 1 and problem.control_bounds is not None:

@@ -1,5 +1,5 @@
 """The control range along a connection (dynamics/control_range.py) and its compiled kernel
-(planning/collision_jit.control_ranges), judged by a dense evaluation of the optimal control
+(planning/control_jit.control_ranges), judged by a dense evaluation of the optimal control
 that shares no code with them: λ(0) from the Van Loan reference and scipy's expm, then
 λ(t) = e^{−Aᵀt} λ(0) at 10⁵ + 1 equally spaced times per edge (scipy step matrices, see
 `dense_range`), u(t) = R⁻¹Bᵀλ(t).
@@ -25,7 +25,7 @@ from dfmt_cli.dynamics.control_range import (
 )
 from dfmt_cli.dynamics.trajectory import initial_costates
 from dfmt_cli.planning.collision import CollisionChecker
-from dfmt_cli.planning.collision_jit import control_ranges
+from dfmt_cli.planning.control_jit import control_ranges
 from dfmt_cli.world.problem import ControlBounds, StateBounds, Workspace
 
 from ..helpers import random_controllable, van_loan

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -157,6 +159,37 @@ def test_compiled_collision_verdicts_equal_the_numpy_checker(problem):
     assert np.array_equal(compiled, checker.edges_free_numpy(conns))
     assert checker.stats.segments_checked == 2 * segments  # the same sampling, counted alike
     assert 30 < compiled.sum() < 570
+
+
+@pytest.mark.parametrize("problem", ["maze_di", "cw_rendezvous", "maze_di_limited"])
+def test_a_graphs_edges_checked_by_id_get_the_numpy_checkers_verdicts_and_counts(problem):
+    """The planners' lazy checks name edges of a graph (states[src[e]] → states[dst[e]] in
+    tau[e]): gathered in the compiled call, or as connections under control bounds, they get
+    the numpy checker's verdicts, and the same counts as edges_free, whatever their order
+    and repetitions."""
+    p = load_problem(f"problems/{problem}.yaml")
+    rng = np.random.default_rng(8)
+    states = rng.uniform(p.bounds.lower, p.bounds.upper, (300, p.system.n))
+    states[:, p.system.n // 2:] *= 0.2
+    src, dst = rng.integers(0, 300, (2, 900))
+    src, dst = src[src != dst], dst[src != dst]
+    conns = steer(p.system, states[src], states[dst], tau_max=8.0)
+    edges = rng.permutation(np.concatenate([np.arange(src.size), np.arange(0, src.size, 7)]))
+
+    def checker() -> CollisionChecker:
+        return CollisionChecker(p.system, p.bounds, p.workspace, p.collision_resolution,
+                                controls=p.control_bounds)
+
+    by_id, oracle, connections = checker(), checker(), checker()
+    free = by_id.graph_edges_free(states, src, dst, conns.tau, conns.cost, edges)
+    assert free.dtype == bool
+    assert np.array_equal(free, oracle.edges_free_numpy(conns.subset(edges)))
+    connections.edges_free(conns.subset(edges))
+    assert dataclasses.replace(by_id.stats, seconds=0.0) == dataclasses.replace(
+        connections.stats, seconds=0.0)
+    assert 30 < free.sum() < edges.size - 30
+    assert by_id.graph_edges_free(states, src, dst, conns.tau, conns.cost,
+                                  edges[:0]).shape == (0,)
 
 
 

@@ -139,30 +139,22 @@ class CollisionChecker:
     def edges_free(self, conns: Connections) -> NDArray:
         """CollisionFree for each connection of the batch (the compiled kernels of
         collision_jit; `edges_free_numpy` is its oracle)."""
-        from .collision_jit import check_edges
-
         t0 = time.perf_counter()
         P = len(conns)
-        free = np.ones(0, dtype=np.bool_)
-        if P:
-            lam0 = initial_costates_compiled(self.system, conns)
-            x0, tau = conns.x0, conns.tau
-            todo = None  # without control bounds every edge goes on to its rollout
-            if self.controls is not None:
-                todo = np.flatnonzero(self.control_verdicts(lam0, tau))
-                x0, lam0, tau = x0[todo], lam0[todo], tau[todo]
-            steps = np.empty(tau.size, dtype=np.int64)
-            verdict = np.ones(tau.size, dtype=np.bool_)
-            before, after = self._rollout_arguments
-            segments, settled = check_edges(
-                np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(lam0),
-                np.ascontiguousarray(tau, dtype=float), *before, float(self.resolution),
-                *after, verdict, steps)
-            self._tally(verdict, segments, settled)
-            free = verdict
-            if todo is not None:
-                free = np.zeros(P, dtype=np.bool_)
-                free[todo] = verdict
+        x0, x1, tau = conns.x0, conns.x1, conns.tau
+        todo = None  # without control bounds every edge goes on to its rollout
+        if P and self.controls is not None:
+            todo = np.flatnonzero(self.control_verdicts(
+                initial_costates_compiled(self.system, conns), tau))
+            x0, x1, tau = x0[todo], x1[todo], tau[todo]
+        # as the edges of a graph of their ends: the one compiled path the lazy checks take
+        # (a fresh process then loads one rollout kernel from the cache, not two)
+        ids = np.arange(tau.size)
+        verdict = self._rollouts_free(np.concatenate([x0, x1]), ids, ids + tau.size, tau, ids)
+        free = verdict
+        if todo is not None:
+            free = np.zeros(P, dtype=np.bool_)
+            free[todo] = verdict
         self.stats.edges_checked += P
         self.stats.seconds += time.perf_counter() - t0
         return free
@@ -176,33 +168,35 @@ class CollisionChecker:
         if self.controls is not None:
             return self.edges_free(Connections(states[src[edges]], states[dst[edges]],
                                                tau[edges], cost[edges]))
+        t0 = time.perf_counter()
+        free = self._rollouts_free(states, src, dst, tau, edges)
+        self.stats.edges_checked += edges.size
+        self.stats.seconds += time.perf_counter() - t0
+        return free
+
+    def _rollouts_free(self, states: NDArray, src: NDArray, dst: NDArray, tau: NDArray,
+                       edges: NDArray) -> NDArray:
+        """Whether each edge's rollout stays in M and misses the obstacles (check_graph_edges),
+        counted in the stats; an edge the sampling could not settle is a bug."""
         from .collision_jit import check_graph_edges
 
-        t0 = time.perf_counter()
-        P = edges.size
-        free = np.ones(P, dtype=np.bool_)
-        steps = np.empty(P, dtype=np.int64)
+        free = np.ones(edges.size, dtype=np.bool_)
+        steps = np.empty(edges.size, dtype=np.int64)
         before, after = self._rollout_arguments
         segments, settled = check_graph_edges(
             np.ascontiguousarray(states, dtype=float), np.ascontiguousarray(src),
             np.ascontiguousarray(dst), np.ascontiguousarray(tau, dtype=float),
             np.ascontiguousarray(edges, dtype=np.int64), *costate_arguments(self.system),
             *before, float(self.resolution), *after, free, steps)
-        self._tally(free, segments, settled)
-        self.stats.edges_checked += P
-        self.stats.seconds += time.perf_counter() - t0
-        return free
-
-    def _tally(self, verdicts: NDArray, segments: int, settled: bool) -> None:
-        """Count a batch's rollouts (after check_edges); an unsettled one is a bug."""
         if not settled:
             raise RuntimeError("collision sampling did not reach the resolution")
         self.stats.segments_checked += int(segments)
-        self.stats.collision_rejected += int(verdicts.size - np.count_nonzero(verdicts))
+        self.stats.collision_rejected += int(free.size - np.count_nonzero(free))
+        return free
 
     @cached_property
     def _rollout_arguments(self) -> tuple[tuple, tuple]:
-        """check_edges' arguments that are the same for every batch, before and after the
+        """check_graph_edges' arguments that are the same for every batch, before and after the
         resolution: the Hamiltonian, its Taylor rows, the positions and state bounds, then the
         sampling's limits and the obstacles. The maze's lazy checks come some 50 edges at a
         time, and gathering these again for each batch took about a third of its Python."""

@@ -108,7 +108,8 @@ def initial_costates(system: System, conns: Connections) -> NDArray:
 
 def initial_costates_compiled(system: System, conns: Connections) -> NDArray:
     """`initial_costates` by the compiled kernel of costates_jit (which it is tested against):
-    for the collision checker's many small batches."""
+    for the collision checker's control verdicts and the solver's batches of a few edges (the
+    lazy checks call the kernel from their own, collision_jit.check_graph_edges)."""
     from .costates_jit import initial_costates as kernel
 
     out = np.empty((len(conns), system.n))

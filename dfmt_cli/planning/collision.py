@@ -148,7 +148,8 @@ class CollisionChecker:
                 initial_costates_compiled(self.system, conns), tau))
             x0, x1, tau = x0[todo], x1[todo], tau[todo]
         # as the edges of a graph of their ends: the one compiled path the lazy checks take
-        # (a fresh process then loads one rollout kernel from the cache, not two)
+        # (a fresh process then loads one rollout kernel from the cache, not two); the kernel
+        # computes λ(0) again for edges within control bounds, a few per cent of their check
         ids = np.arange(tau.size)
         verdict = self._rollouts_free(np.concatenate([x0, x1]), ids, ids + tau.size, tau, ids)
         free = verdict

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 import pytest
@@ -181,8 +182,11 @@ def test_a_graphs_edges_checked_by_id_get_the_numpy_checkers_verdicts_and_counts
                                 controls=p.control_bounds)
 
     by_id, oracle, connections = checker(), checker(), checker()
+    t0 = time.perf_counter()
     free = by_id.graph_edges_free(states, src, dst, conns.tau, conns.cost, edges)
+    wall = time.perf_counter() - t0
     assert free.dtype == bool
+    assert 0 < by_id.stats.seconds <= wall  # its own time, the solver's collision-check phase
     assert np.array_equal(free, oracle.edges_free_numpy(conns.subset(edges)))
     connections.edges_free(conns.subset(edges))
     assert dataclasses.replace(by_id.stats, seconds=0.0) == dataclasses.replace(

@@ -39,7 +39,8 @@ def test_ball_queries_equal_brute_force(m, D):
 def test_every_point_is_in_exactly_one_leaf_and_the_tree_order_is_a_permutation():
     rng = np.random.default_rng(0)
     m, D = 777, 3
-    pts = rng.uniform(size=(m, D))
+    # one coordinate below zero, one across it, one above: boxes started from 0 fail tightness
+    pts = rng.uniform(-1.0, 1.0, size=(m, D)) + np.array([-3.0, 0.0, 3.0])
     nn = node_count(m)
     perm, tp = np.empty(m, np.int64), np.empty((D, m))
     mid, half = np.empty((nn, D)), np.empty((nn, D))

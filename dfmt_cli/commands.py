@@ -66,6 +66,7 @@ def solve_file(path: Path, overrides: Mapping[str, object], *, cache: Path | Non
 
     warm_up()
     kernels = since_start() - loaded
+    loads = compiling.loading_seconds()  # from here on, kernels loaded inside the phases
     if cache is None:
         try:
             check_run(problem, problem.planner.samples, limit)
@@ -88,7 +89,8 @@ def solve_file(path: Path, overrides: Mapping[str, object], *, cache: Path | Non
                                             "limit: the anytime solve grows N itself"))
         # the whole command as the clock saw it: start-up, then up to writing the results
         result.wall.update(startup=started, kernels=kernels, before_writing=since_start(),
-                           compiling=compiling.seconds() - compiled)
+                           compiling=compiling.seconds() - compiled,
+                           loading=compiling.loading_seconds() - loads)
         return SolveOutcome(result, write_outputs(result, directory, plot=plot, force=True))
 
 

@@ -8,7 +8,15 @@ spin on "choosing the cost threshold" meanwhile. numba reports each compilation 
 `numba:compile` event; jit.py forwards them here. A kernel compiles the kernels it calls inside
 its own compilation, so only the outermost compilation of a thread counts: nothing is counted
 twice. Standard library only, so the progress display can listen without importing numba.
-tests/test_compiling.py guards it.
+
+Loading is counted too: a later run's first call of each kernel loads its machine code from
+the cache (0.1–0.2 s in all for a solve), in whichever phase calls it first, so a fresh
+process's first phase (the cost threshold's calibration) looks that much dearer than a served
+one's. numba emits no event for a cache load, but it loads, like it compiles, while holding
+its compiler lock, whose `numba:compiler_lock` event jit.py also forwards here: the seconds
+during which some thread was inside that lock (waiting for it or holding it; the union over
+threads, so two threads waiting on one load count it once) less the compilations inside them
+are the loading. tests/test_compiling.py guards it.
 """
 
 from __future__ import annotations
@@ -22,6 +30,9 @@ _lock = threading.Lock()
 _total = [0.0]  # seconds of finished outermost compilations
 _local = threading.local()  # .depth: nesting on this thread; .started: its outermost start
 _listeners: list[Callable[[bool], None]] = []
+# the compiler lock (module docstring): threads inside it now, since when one was, the
+# compilations finished meanwhile, and the seconds of the finished spells less those
+_locked = {"inside": 0, "since": 0.0, "compiled": 0.0, "loading": 0.0}
 
 
 def begin() -> None:
@@ -38,14 +49,46 @@ def end() -> None:
     _local.depth -= 1
     if _local.depth == 0:
         with _lock:
-            _total[0] += time.monotonic() - _local.started
+            spent = time.monotonic() - _local.started
+            _total[0] += spent
+            _locked["compiled"] += spent
         _notify(False)
+
+
+def lock_wanted() -> None:
+    """This thread asks for numba's compiler lock (its `numba:compiler_lock` event starts;
+    reentrant: only the thread's outermost request counts)."""
+    depth = getattr(_local, "lock_depth", 0)
+    _local.lock_depth = depth + 1
+    if depth == 0:
+        with _lock:
+            if _locked["inside"] == 0:
+                _locked["since"], _locked["compiled"] = time.monotonic(), 0.0
+            _locked["inside"] += 1
+
+
+def lock_released() -> None:
+    """This thread has released the compiler lock it asked for last."""
+    _local.lock_depth -= 1
+    if _local.lock_depth == 0:
+        with _lock:
+            _locked["inside"] -= 1
+            if _locked["inside"] == 0:  # a spell ends: what did not compile in it loaded
+                spell = time.monotonic() - _locked["since"]
+                _locked["loading"] += max(spell - _locked["compiled"], 0.0)
 
 
 def seconds() -> float:
     """Seconds spent compiling kernels in this process so far (finished compilations)."""
     with _lock:
         return _total[0]
+
+
+def loading_seconds() -> float:
+    """Seconds this process spent loading kernels from the cache so far (finished spells of
+    the compiler lock, less their compilations: module docstring)."""
+    with _lock:
+        return _locked["loading"]
 
 
 @contextmanager

@@ -141,6 +141,17 @@ def compiled_note(seconds: float) -> str:
             f"later runs load them)")
 
 
+def loaded_note(wall: dict[str, float]) -> str:
+    """What the wall line says of the seconds the solve's phases spent loading compiled
+    kernels from the cache (compiling.py; on a first run, writing them to it too); nothing
+    when the process had them already (a server's fork, a second solve)."""
+    seconds = wall.get("loading", 0.0)
+    if seconds < 0.005:
+        return ""
+    what = "loading and caching" if wall.get("compiling", 0.0) >= 0.005 else "loading"
+    return f" ({seconds:.2f}s of it {what} compiled kernels, in the phases that first use them)"
+
+
 def _table() -> Table:
     table = Table(show_header=False, box=None, pad_edge=False)
     table.add_column(style="bold")
@@ -159,6 +170,7 @@ def solve_record(result: Any, paths: list[Path]) -> dict[str, Any]:
               "cost_threshold": th.value, "cost_threshold_mode": th.mode,
               "counts": result.counts, "seconds": sum(result.timing.values()),
               "compiling_seconds": result.wall.get("compiling", 0.0),
+              "loading_seconds": result.wall.get("loading", 0.0),
               "outputs": [str(p) for p in paths]}
     if result.verification is not None:
         record["collision_free_at_finer_resolution"] = result.verification.collision_free
@@ -236,7 +248,7 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
                   + f"  (total {sum(t.values()):.3f}s)")
     if result.wall:
         run = result.anytime
-        solving = "the solve" if run is None else (
+        solving = f"the solve{loaded_note(result.wall)}" if run is None else (
             f"loading this problem's kernels {run.warm_up:.2f}s, planning {run.elapsed:.2f}s "
             f"(limit {run.time_limit:g}s)")
         served = served_by()
@@ -244,8 +256,8 @@ def solve_summary(result: Any, paths: list[Path]) -> None:
                  f"start-up {result.wall['startup']:.2f}s (run by dfmt server {served})")
         compiled = compiled_note(result.wall.get("compiling", 0.0))
         table.add_row("wall", f"{since_start():.2f}s for the whole command: {start}, "
-                              f"loading the compiled kernels "
-                              f"{result.wall['kernels']:.2f}s, then {solving}, then writing "
+                              f"numba's start-up {result.wall['kernels']:.2f}s, then "
+                              f"{solving}, then writing "
                               f"{since_start() - result.wall['before_writing']:.2f}s"
                               + (f"; {compiled}" if compiled else ""))
     c = result.counts

@@ -95,8 +95,21 @@ class _Compilations(event.Listener):
         compiling.end()
 
 
-# before any kernel compiles: the seconds a first run spends compiling are reported apart
+class _CompilerLock(event.Listener):
+    """numba's compiler lock, asked for and released (it loads cached kernels inside it),
+    forwarded to compiling.py."""
+
+    def on_start(self, happened: event.Event) -> None:
+        compiling.lock_wanted()
+
+    def on_end(self, happened: event.Event) -> None:
+        compiling.lock_released()
+
+
+# before any kernel compiles or loads: the seconds a run spends compiling kernels, or loading
+# them from the cache, are reported apart
 event.register("numba:compile", _Compilations())
+event.register("numba:compiler_lock", _CompilerLock())
 
 # cache: compiled once per install (and per change of the kernels); nogil: blocks of pairs run
 # on threads (threads.map_blocks); error_model numpy: a division by zero gives inf or nan, as

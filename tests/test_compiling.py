@@ -1,6 +1,7 @@
 """A first run says where its seconds went: compiling kernels is counted apart from loading
 them from the cache, once per outermost compilation, and shown by `dfmt solve` and `dfmt cache
-build` (tests/bench/test_bench.py: `dfmt bench`)."""
+build` (tests/bench/test_bench.py: `dfmt bench`); a later run's loading of them is counted
+too, once however many threads wait for it, and shown by `dfmt solve`."""
 
 from __future__ import annotations
 
@@ -55,7 +56,7 @@ def test_a_compilation_counts_once_with_the_kernels_it_compiles_inside_it():
     assert compiling.seconds() == after_first
 
 
-def test_a_kernel_loaded_from_the_cache_is_not_compiling(tmp_path):
+def test_a_kernel_loaded_from_the_cache_is_not_compiling_but_loading(tmp_path):
     module = tmp_path / "cached_kernel.py"
     module.write_text(textwrap.dedent("""
         from dfmt_cli.jit import kernel
@@ -65,17 +66,75 @@ def test_a_kernel_loaded_from_the_cache_is_not_compiling(tmp_path):
         def triple(x):
             return 3.0 * x
 
-        before = compiling.seconds()
+        compiled, loaded = compiling.seconds(), compiling.loading_seconds()
         triple(1.0)
-        print(compiling.seconds() - before)
+        print(compiling.seconds() - compiled, compiling.loading_seconds() - loaded)
+        loaded = compiling.loading_seconds()
+        triple(2.0)  # in this process already: nothing to load
+        print(compiling.loading_seconds() - loaded)
     """))
     env = dict(os.environ, DFMT_KERNEL_CACHE=str(tmp_path / "cache"),
                PYTHONPATH=os.pathsep.join([str(tmp_path), os.getcwd()]))
-    first, second = (float(subprocess.run([sys.executable, str(module)], env=env, check=True,
-                                          capture_output=True, text=True).stdout)
+    first, second = (subprocess.run([sys.executable, str(module)], env=env, check=True,
+                                    capture_output=True, text=True).stdout.split()
                      for _ in range(2))
-    assert first > 0.0  # compiled, then written to the cache
-    assert second == 0.0  # loaded from it
+    assert float(first[0]) > 0.0  # compiled, then written to the cache
+    assert float(second[0]) == 0.0  # loaded from it,
+    assert float(second[1]) > 0.0  # which took time
+    assert float(second[2]) == 0.0
+
+
+class _Clock:
+    """A monotonic clock that moves only when told to."""
+
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def monotonic(self) -> float:
+        return self.now
+
+
+def test_loading_is_the_time_some_thread_waits_in_the_compiler_lock_less_its_compilations(
+        monkeypatch):
+    """Two threads waiting on one load count it once; the compilations inside a spell of the
+    lock are not loading; a thread's nested requests (the lock is reentrant) count once."""
+    import threading
+
+    clock = _Clock()
+    monkeypatch.setattr(compiling, "time", clock)
+    asked, release = threading.Event(), threading.Event()
+
+    def waiter() -> None:
+        compiling.lock_wanted()
+        asked.set()
+        release.wait()
+        compiling.lock_released()
+
+    start = compiling.loading_seconds()
+    compiling.lock_wanted()  # this thread asks, holds it 2 s ...
+    clock.now += 1.0
+    other = threading.Thread(target=waiter, daemon=True)  # ... the other asks after 1 s
+    other.start()
+    try:
+        asked.wait()
+        clock.now += 1.0
+        compiling.lock_wanted()  # nested: the same spell
+        compiling.begin()  # a compilation of 3 s inside it
+        clock.now += 3.0
+        compiling.end()
+        compiling.lock_released()
+        compiling.lock_released()  # this thread is done; the other waits: the spell goes on
+        assert compiling.loading_seconds() == start
+        clock.now += 0.5
+    finally:
+        release.set()
+        other.join()
+    assert compiling.loading_seconds() - start == 2.0 + 0.5  # 5.5 s of lock, 3 of compiling
+    clock.now += 10.0  # nobody inside: not loading
+    compiling.lock_wanted()
+    clock.now += 0.25
+    compiling.lock_released()
+    assert compiling.loading_seconds() - start == 2.75
 
 
 def test_solve_reports_the_seconds_it_spent_compiling(tmp_path, monkeypatch):
@@ -107,6 +166,40 @@ def test_solve_reports_the_seconds_it_spent_compiling(tmp_path, monkeypatch):
                               "--no-plot", "--out", str(tmp_path / "json"), "--json"],
                         catch_exceptions=False)
     assert res.exit_code == 0 and json.loads(res.output)["compiling_seconds"] > 0.0
+
+
+def test_solve_reports_the_seconds_its_phases_spent_loading_kernels(tmp_path, monkeypatch):
+    """A solve whose kernels were all loaded before (a server's fork, a second solve) records
+    no loading and its wall line says none; one that loads kernels inside its phases (a fresh
+    process) records the seconds, and its wall line and --json say them."""
+    def run(out: Path, *options: str) -> tuple[str, dict]:
+        res = runner.invoke(app, ["solve", "problems/free_di2.yaml", "--samples", "150",
+                                  "--no-plot", "--out", str(out), *options],
+                            catch_exceptions=False)
+        assert res.exit_code == 0, res.output
+        return " ".join(res.output.split()), json.loads((out / "trajectory.json").read_text())
+
+    run(tmp_path / "warm")  # every kernel the solve needs is loaded (or compiled) by now
+    text, record = run(tmp_path / "loaded")
+    assert record["wall"]["loading"] == 0.0 and "loading compiled kernels" not in text
+    assert "numba's start-up" in text
+    real_solve = dfmt_cli.commands.solve
+
+    def solve_loading_a_kernel(*args, **kwargs):  # what numba's compiler lock event does
+        compiling.lock_wanted()
+        time.sleep(0.05)
+        compiling.lock_released()
+        return real_solve(*args, **kwargs)
+
+    monkeypatch.setattr(dfmt_cli.commands, "solve", solve_loading_a_kernel)
+    text, record = run(tmp_path / "loading")
+    loading = record["wall"]["loading"]
+    assert 0.05 <= loading <= record["wall"]["before_writing"]
+    assert f"then the solve ({loading:.2f}s of it loading compiled kernels" in text
+    res = runner.invoke(app, ["solve", "problems/free_di2.yaml", "--samples", "150",
+                              "--no-plot", "--out", str(tmp_path / "json"), "--json"],
+                        catch_exceptions=False)
+    assert res.exit_code == 0 and json.loads(res.output)["loading_seconds"] >= 0.05
 
 
 def _frames(screen: io.StringIO, since: int = 0) -> list[str]:

@@ -104,7 +104,8 @@ class SolveResult:
     # seconds of the whole command, when a command ran it: from the process's start to the
     # problem's loading ("startup"), numba's one-time start-up ("kernels"), from the start
     # to the writing of the results ("before_writing"), and how much of the command compiled
-    # kernels ("compiling": the first run after an install or upgrade; compiling.py)
+    # kernels ("compiling": the first run after an install or upgrade) or loaded them from
+    # the cache in the phases that first called them ("loading"; compiling.py)
     wall: dict[str, float] = field(default_factory=dict)
     closest: Closest | None = None
     # with a time limit: the batches, which one was returned, why planning stopped

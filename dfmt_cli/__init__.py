@@ -23,12 +23,19 @@ the planner settings), planning/ (sampling, Near sets, collision checking, plann
 formats/ (files), bench/, and the command line (commands.py, display.py, cli.py).
 """
 
+from __future__ import annotations
+
 import importlib
 import sys
 from types import ModuleType
-from typing import Any
 
 from . import clock  # noqa: F401  (first: the command's wall time counts its imports too)
+
+# typing.TYPE_CHECKING without importing typing, which costs the `dfmt` command's client (it
+# imports only this module, clock and relay before it asks a server) 4 ms
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from typing import Any
 
 # Loaded on first use (PEP 562), so that `import dfmt_cli` costs no numpy: the `dfmt` command
 # asks a running server first (relay.py) and imports the planner only when none answers.

@@ -31,14 +31,17 @@ import signal
 import socket
 import struct
 import sys
-import tempfile
-from pathlib import Path
-from typing import Any
 
 from . import clock
 from .blas_threads import one_blas_thread
 
-PACKAGE = Path(__file__).resolve().parent
+# typing.TYPE_CHECKING without importing typing: typing, pathlib and tempfile would cost every
+# command 10 ms more here
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from typing import Any
+
+PACKAGE = os.path.dirname(os.path.realpath(__file__))
 # environment variables that act when modules are imported (the server's were read then):
 # a client whose values differ has another identity
 _IMPORT_TIME_VARIABLES = ("PYTHON", "NUMBA_", "NUMPY_", "OMP_", "OPENBLAS_", "MKL_", "GOTO_",
@@ -58,17 +61,19 @@ one_blas_thread()  # before anything imports numpy, here and in the processes st
 ENVIRONMENT = dict(os.environ)
 
 
-def server_directory() -> Path:
+def server_directory() -> str:
     """Where the servers' sockets are: `$DFMT_SERVER_DIR`, else `$XDG_RUNTIME_DIR/dfmt`, else
     `<temporary directory>/dfmt-<uid>`."""
     if os.environ.get("DFMT_SERVER_DIR"):
-        return Path(os.environ["DFMT_SERVER_DIR"])
+        return os.environ["DFMT_SERVER_DIR"]
     if os.environ.get("XDG_RUNTIME_DIR"):
-        return Path(os.environ["XDG_RUNTIME_DIR"]) / "dfmt"
-    return Path(tempfile.gettempdir()) / f"dfmt-{os.getuid()}"
+        return os.path.join(os.environ["XDG_RUNTIME_DIR"], "dfmt")
+    import tempfile
+
+    return os.path.join(tempfile.gettempdir(), f"dfmt-{os.getuid()}")
 
 
-def private(directory: Path) -> bool:
+def private(directory: str | os.PathLike[str]) -> bool:
     """Whether `directory` is a real directory of this user that no one else may enter."""
     try:
         st = os.lstat(directory)
@@ -103,8 +108,8 @@ def identity(environ: dict[str, str] | None = None) -> str:
     return digest.hexdigest()[:20]
 
 
-def socket_path(ident: str | None = None) -> Path:
-    return server_directory() / f"{ident or identity()}.sock"
+def socket_path(ident: str | None = None) -> str:
+    return os.path.join(server_directory(), f"{ident or identity()}.sock")
 
 
 def send(sock: socket.socket, message: dict[str, Any], fds: list[int] | None = None) -> None:
@@ -148,14 +153,14 @@ def _exactly(sock: socket.socket, count: int) -> bytes:
     return bytes(data)
 
 
-def connect(path: Path, timeout: float = 2.0) -> socket.socket | None:
+def connect(path: str | os.PathLike[str], timeout: float = 2.0) -> socket.socket | None:
     """A connection to the server listening at `path`, if it is ours and answers."""
-    if not private(path.parent):
+    if not private(os.path.dirname(os.fspath(path))):
         return None
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     sock.settimeout(timeout)
     try:
-        sock.connect(str(path))
+        sock.connect(os.fspath(path))
     except OSError:
         sock.close()
         return None

@@ -81,7 +81,7 @@ class ServerStatus:
 
 def status() -> list[ServerStatus]:
     """The servers listening in this user's server directory, this identity's first."""
-    directory = relay.server_directory()
+    directory = Path(relay.server_directory())
     if not relay.private(directory):
         return []
     own = relay.identity()
@@ -104,7 +104,7 @@ def start(idle_minutes: float = 60.0) -> tuple[ServerStatus, bool]:
     """This identity's server, started in the background unless it runs already; whether it
     was started now. Waits until it is ready (warm-up done)."""
     _check_idle(idle_minutes)
-    path = relay.socket_path()
+    path = Path(relay.socket_path())
     running = _ask(path)
     if running is not None:
         return running, False
@@ -137,7 +137,7 @@ def _check_idle(minutes: float) -> None:
 
 
 def _private_directory() -> Path:
-    directory = relay.server_directory()
+    directory = Path(relay.server_directory())
     directory.mkdir(mode=0o700, parents=True, exist_ok=True)
     if not relay.private(directory):
         raise DfmtError(f"{directory} must be a directory of yours that no one else may enter "
@@ -172,7 +172,7 @@ def serve(idle_minutes: float = 60.0, expected: str | None = None) -> None:
 
     small_pages()
     _warm_up()
-    path = relay.socket_path(ident)
+    path = Path(relay.socket_path(ident))
     _private_directory()
     listener = _listen(path)
     if listener is None:

@@ -314,6 +314,16 @@ def test_the_entry_point_imports_no_numpy_before_it_asks_a_server():
     assert out.strip() == "[]"
 
 
+def test_the_entry_point_imports_only_what_it_needs_to_ask_a_server():
+    """Every command pays the client's imports, served or not: typing, pathlib and tempfile
+    would add 10 ms to each (-S: without site, whose .pth files may import anything)."""
+    code = ("import sys, dfmt_cli.relay; print(sorted(m for m in ('typing', 'pathlib', "
+            "'tempfile', 'numpy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-S", "-c", code], capture_output=True, text=True,
+                         check=True, cwd=Path(__file__).resolve().parents[2]).stdout
+    assert out.strip() == "[]"
+
+
 def test_a_server_stops_when_idle_and_when_the_installation_changes(tmp_path):
     """Last in this module: changing the installation stops every server of it."""
     env, info = start(tmp_path / "idle", idle="0.02")  # 1.2 s

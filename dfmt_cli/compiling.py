@@ -30,9 +30,9 @@ _lock = threading.Lock()
 _total = [0.0]  # seconds of finished outermost compilations
 _local = threading.local()  # .depth: nesting on this thread; .started: its outermost start
 _listeners: list[Callable[[bool], None]] = []
-# the compiler lock (module docstring): threads inside it now, since when one was, the
-# compilations finished meanwhile, and the seconds of the finished spells less those
-_locked = {"inside": 0, "since": 0.0, "compiled": 0.0, "loading": 0.0}
+# the compiler lock (module docstring): threads inside it now, since when one was and the
+# compilations' total then, and the seconds of the finished spells less their compilations
+_locked = {"inside": 0, "since": 0.0, "compiled_before": 0.0, "loading": 0.0}
 
 
 def begin() -> None:
@@ -49,9 +49,7 @@ def end() -> None:
     _local.depth -= 1
     if _local.depth == 0:
         with _lock:
-            spent = time.monotonic() - _local.started
-            _total[0] += spent
-            _locked["compiled"] += spent
+            _total[0] += time.monotonic() - _local.started
         _notify(False)
 
 
@@ -63,7 +61,7 @@ def lock_wanted() -> None:
     if depth == 0:
         with _lock:
             if _locked["inside"] == 0:
-                _locked["since"], _locked["compiled"] = time.monotonic(), 0.0
+                _locked["since"], _locked["compiled_before"] = time.monotonic(), _total[0]
             _locked["inside"] += 1
 
 
@@ -75,7 +73,8 @@ def lock_released() -> None:
             _locked["inside"] -= 1
             if _locked["inside"] == 0:  # a spell ends: what did not compile in it loaded
                 spell = time.monotonic() - _locked["since"]
-                _locked["loading"] += max(spell - _locked["compiled"], 0.0)
+                compiled = _total[0] - _locked["compiled_before"]
+                _locked["loading"] += max(spell - compiled, 0.0)
 
 
 def seconds() -> float:

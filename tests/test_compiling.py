@@ -201,6 +201,18 @@ def test_solve_reports_the_seconds_its_phases_spent_loading_kernels(tmp_path, mo
                         catch_exceptions=False)
     assert res.exit_code == 0 and json.loads(res.output)["loading_seconds"] >= 0.05
 
+    def solve_compiling_a_kernel(*args, **kwargs):  # a first run: numba writes the kernel
+        compiling.lock_wanted()                     # to the cache under the lock, after its
+        fresh_kernels()(1.0)                        # compilation
+        time.sleep(0.05)
+        compiling.lock_released()
+        return real_solve(*args, **kwargs)
+
+    monkeypatch.setattr(dfmt_cli.commands, "solve", solve_compiling_a_kernel)
+    text, record = run(tmp_path / "first")
+    assert record["wall"]["compiling"] > 0.0 and record["wall"]["loading"] >= 0.05
+    assert "of it loading and caching compiled kernels" in text
+
 
 def _frames(screen: io.StringIO, since: int = 0) -> list[str]:
     """The progress line's redrawings written after offset `since`, without styling."""

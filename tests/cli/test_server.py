@@ -314,6 +314,20 @@ def test_the_entry_point_imports_no_numpy_before_it_asks_a_server():
     assert out.strip() == "[]"
 
 
+def test_the_sockets_directory_is_dfmts_own_then_the_runtime_directorys_then_a_temporary_one(
+        monkeypatch, tmp_path):
+    import tempfile
+
+    monkeypatch.setenv("DFMT_SERVER_DIR", str(tmp_path / "own"))
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "run"))
+    assert relay.server_directory() == str(tmp_path / "own")
+    assert relay.socket_path("abc") == str(tmp_path / "own" / "abc.sock")
+    monkeypatch.delenv("DFMT_SERVER_DIR")
+    assert relay.server_directory() == str(tmp_path / "run" / "dfmt")
+    monkeypatch.delenv("XDG_RUNTIME_DIR")
+    assert relay.server_directory() == os.path.join(tempfile.gettempdir(), f"dfmt-{os.getuid()}")
+
+
 def test_the_entry_point_imports_only_what_it_needs_to_ask_a_server():
     """Every command pays the client's imports, served or not: typing, pathlib and tempfile
     would add 10 ms to each (-S: without site, whose .pth files may import anything)."""

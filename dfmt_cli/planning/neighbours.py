@@ -155,7 +155,7 @@ def near_forward_blocks(system: System, sources: NDArray, targets: NDArray, r: f
     through every table down to the floor, each one built for it alone (fresh, a third of
     the quadrotor's calibration)."""
     from .kdtree import Forest
-    from .neighbours_jit import ball_candidates, by_sub_centre, candidates
+    from .neighbours_jit import ball_candidates, below_threshold, by_sub_centre, candidates
 
     sources = np.ascontiguousarray(sources, dtype=float)
     targets = np.ascontiguousarray(targets, dtype=float)
@@ -196,8 +196,8 @@ def near_forward_blocks(system: System, sources: NDArray, targets: NDArray, r: f
             others = dst != own[src]
             src, dst = src[others], dst[others]
         taus, cost = exact(src, dst)
-        keep = cost < r
-        return PairSet(src[keep], dst[keep], cost[keep], taus[keep], evaluated=int(src.size))
+        evaluated = int(src.size)
+        return PairSet(*below_threshold(src, dst, cost, taus, float(r)), evaluated=evaluated)
 
     blocks = _blocks(sources.shape[0])
     message = f"neighbours of {sources.shape[0]:,} samples (candidates, exact costs)"

@@ -290,3 +290,23 @@ def fixed_tau_upper(source_images: NDArray, target_images: NDArray, taus: NDArra
                 best[t] = min(best[t], acc[t])
         for t in range(T):
             out[i, t] = best[t]
+
+
+@kernel
+def below_threshold(src: NDArray, dst: NDArray, cost: NDArray, tau: NDArray,
+                    r: float) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """The pairs with cost < r (NaN never is), in their order: copies of src, dst, cost, tau
+    at those pairs, as boolean indexing would give them, which took 0.7 ms a block of the
+    maze's Near search (41 000 candidates; its branch on each comparison mispredicted about
+    half the time) where this takes 0.1 ms: each pair is written to the front's end, which
+    advances by the comparison's 0 or 1, then the front is copied; the inputs are
+    overwritten."""
+    k = 0
+    for i in range(cost.size):
+        c = cost[i]
+        src[k] = src[i]
+        dst[k] = dst[i]
+        cost[k] = c
+        tau[k] = tau[i]
+        k += c < r
+    return src[:k].copy(), dst[:k].copy(), cost[:k].copy(), tau[:k].copy()

@@ -79,6 +79,26 @@ def test_candidate_indices_sort_as_numpy_sorts_them(m):
         assert np.array_equal(out[:n], np.sort(a))
 
 
+@pytest.mark.parametrize("n", [0, 1, 2, 1000])
+def test_the_pairs_below_the_threshold_are_boolean_indexings(n):
+    """A Near block keeps its pairs with cost < r, in order, as `cost < r` would select them:
+    NaN (a numerically singular pair) and costs equal to r are left out, the first and the
+    last pair are kept or left like any other."""
+    from dfmt_cli.planning.neighbours_jit import below_threshold
+
+    rng = np.random.default_rng(n)
+    src, dst = np.sort(rng.integers(0, 50, n)), rng.integers(0, 6000, n)
+    cost, tau = rng.random(n), rng.random(n)
+    r = 0.5
+    special = np.array([np.nan, r, np.nextafter(r, 0.0), np.inf, 0.0])
+    cost[rng.integers(0, n, 30) if n else []] = rng.choice(special, 30 if n else 0)
+    keep = cost < r
+    expected = [a[keep] for a in (src, dst, cost, tau)]
+    got = below_threshold(src.copy(), dst.copy(), cost.copy(), tau.copy(), r)
+    for e, g in zip(expected, got, strict=True):
+        assert g.dtype == e.dtype and np.array_equal(g, e, equal_nan=False)
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_each_sub_centres_ball_is_its_centre_map_and_free_motion_bound(seed):
     """The balls `candidates` queries, sub-centres innermost (`_balls`), against the formula

@@ -66,9 +66,14 @@ def lock_wanted() -> None:
 
 
 def lock_released() -> None:
-    """This thread has released the compiler lock it asked for last."""
-    _local.lock_depth -= 1
-    if _local.lock_depth == 0:
+    """This thread has released the compiler lock it asked for last. A release without its
+    request (a thread already inside the lock when jit.py began listening: numba imported and
+    compiling elsewhere first) is not counted, nor let unbalance the spells."""
+    depth = getattr(_local, "lock_depth", 0)
+    if depth == 0:
+        return
+    _local.lock_depth = depth - 1
+    if depth == 1:
         with _lock:
             _locked["inside"] -= 1
             if _locked["inside"] == 0:  # a spell ends: what did not compile in it loaded

@@ -137,6 +137,25 @@ def test_loading_is_the_time_some_thread_waits_in_the_compiler_lock_less_its_com
     assert compiling.loading_seconds() - start == 2.75
 
 
+def test_a_release_whose_request_was_not_heard_neither_counts_nor_unbalances(monkeypatch):
+    """A thread already inside numba's lock when the listener was registered ends its spell
+    unheard: nothing is counted for it, and the next spell is counted as usual."""
+    import threading
+
+    clock = _Clock()
+    monkeypatch.setattr(compiling, "time", clock)
+    start = compiling.loading_seconds()
+    stray = threading.Thread(target=compiling.lock_released)  # no lock_wanted on that thread
+    stray.start()
+    stray.join()
+    compiling.lock_released()  # nor on this one
+    assert compiling.loading_seconds() == start
+    compiling.lock_wanted()
+    clock.now += 0.5
+    compiling.lock_released()
+    assert compiling.loading_seconds() - start == 0.5
+
+
 def test_solve_reports_the_seconds_it_spent_compiling(tmp_path, monkeypatch):
     """A solve that compiles (here: a kernel compiled inside the command, as on a first run)
     records it in trajectory.json and says so on its wall line; one that only loads kernels
